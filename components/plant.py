@@ -10,6 +10,8 @@ saturated by the caller if wanted), ``force[4:7]`` external force (N, inertial f
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -144,33 +146,72 @@ def state_derivative(
     Returns
     -------
     (12,) time derivative of ``x`` in the same units per second.
+
+    Notes
+    -----
+    Written in scalar arithmetic: on 3-vectors it is an order of magnitude faster than numpy, and
+    this function is the inner loop of every plant step. :func:`rotation_matrix`,
+    :func:`mixer_matrix`, :func:`gyro_moment` and :func:`buoyancy_moment` are the readable forms
+    of the same terms, and the tests hold the two against each other.
     """
     del t
-    phi, theta, psi = x[3], x[4], x[5]
-    vel = x[6:9]
-    omega_b = x[9:12]
-    omega = u[0:4]
-    force_ext = u[4:7]
-    torque_ext = u[7:10]
+    _, _, _, phi, theta, psi, vx, vy, vz, p, q, r = x.tolist()
+    o1, o2, o3, o4, fx, fy, fz, mx, my, mz = u.tolist()
+    m = params.m
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
 
-    R = rotation_matrix(phi, theta, psi)
-    thrust, tau = mixer(omega, params)
-    moments = tau + gyro_moment(omega_b, omega, params) + buoyancy_moment(phi, theta, params) + torque_ext
-    J = np.array([params.Jxx, params.Jyy, params.Jzz])
+    # nu_i = Ω_i |Ω_i|
+    n1, n2, n3, n4 = o1 * abs(o1), o2 * abs(o2), o3 * abs(o3), o4 * abs(o4)
+    kf, arm = params.Kf, params.l
+    # T = Kf Σ nu;  tau = [l Kf (nu2 - nu4), l Kf (nu3 - nu1), Km (-nu1 + nu2 - nu3 + nu4)]
+    thrust = kf * (n1 + n2 + n3 + n4)
+    # Ω_r = Ω1 - Ω2 + Ω3 - Ω4;  M_gyro = Jrw Ω_r [-q, p, 0]
+    gyro = params.Jrw * (o1 - o2 + o3 - o4)
+    b = params.rho * params.g * params.V
+    xb, yb, zb = params.x_b, params.y_b, params.z_b
+    # M_B = B [y_b cφcθ - z_b sφ;  -z_b cφsθ - x_b cφcθ;  x_b sφ + y_b cφsθ]
+    mom_x = arm * kf * (n2 - n4) - gyro * q + b * (yb * cf * ct - zb * sf) + mx
+    mom_y = arm * kf * (n3 - n1) + gyro * p + b * (-zb * cf * st - xb * cf * ct) + my
+    mom_z = params.Km * (-n1 + n2 - n3 + n4) + b * (xb * sf + yb * cf * st) + mz
+
+    # third column of R: the body z axis in the inertial frame
+    r13 = st * cp + sf * ct * sp
+    r23 = st * sp - sf * ct * cp
+    r33 = cf * ct
 
     dx = np.empty(12)
-    dx[0:3] = vel
-    dx[3:6] = euler_rates(phi, theta, omega_b)
+    dx[0] = vx
+    dx[1] = vy
+    dx[2] = vz
+    # phi' = cθ p + sθ r;  theta' = q + tφ (sθ p - cθ r);  psi' = (-sθ p + cθ r) / cφ
+    dx[3] = ct * p + st * r
+    dx[4] = q + (sf / cf) * (st * p - ct * r)
+    dx[5] = (-st * p + ct * r) / cf
 
     if hydro is None or not hydro.enabled:
         # m v' = (rho g V - m g) e3 + R T e3 + F_ext
-        dx[6:9] = ((params.buoyancy - params.m * params.g) * _E3 + thrust * R[:, 2] + force_ext) / params.m
-        # J omega' = -omega x (J omega) + tau + M_gyro + M_B + M_ext
-        dx[9:12] = (-np.cross(omega_b, J * omega_b) + moments) / J
+        dx[6] = (thrust * r13 + fx) / m
+        dx[7] = (thrust * r23 + fy) / m
+        dx[8] = (thrust * r33 + fz + b - m * params.g) / m
+        jx, jy, jz = params.Jxx, params.Jyy, params.Jzz
+        # J ω' = -ω x (J ω) + moments:  p' = ((Jyy - Jzz) q r + M_x) / Jxx, ...
+        dx[9] = ((jy - jz) * q * r + mom_x) / jx
+        dx[10] = ((jz - jx) * p * r + mom_y) / jy
+        dx[11] = ((jx - jy) * p * q + mom_z) / jz
         return dx
 
-    dx[6:12] = _hydro_accelerations(R, vel, omega_b, thrust, moments, force_ext, J, params, hydro)
+    R = rotation_matrix(phi, theta, psi)
+    J = np.array([params.Jxx, params.Jyy, params.Jzz])
+    moments = np.array([mom_x, mom_y, mom_z])
+    dx[6:12] = _hydro_accelerations(R, x[6:9], x[9:12], thrust, moments, u[4:7], J, params, hydro)
     return dx
+
+
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """a x b for 3-vectors (np.cross costs ~10 µs per call on 3-vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _hydro_accelerations(
@@ -192,13 +233,11 @@ def _hydro_accelerations(
     where v_b = R^T v, v_cb = R^T v_c, F_b = R^T[(B - m g) e3 + F_ext] + T e3. The term -v_r x (A_t v_r)
     is the Munk moment. With D = 0 and v_c = 0 kinetic energy and the Kirchhoff impulses are conserved.
     """
-    added = np.asarray(hydro.added_mass)
-    lin = np.asarray(hydro.linear_damping)
-    quad = np.asarray(hydro.quadratic_damping)
+    added, lin, quad, current = hydro.arrays()
     a_t, a_r = added[0:3], added[3:6]
 
     v_b = R.T @ vel
-    v_cb = R.T @ np.asarray(hydro.current)
+    v_cb = R.T @ current
     v_r = v_b - v_cb
 
     # D(ν_r) ν_r = (D_lin + D_quad |ν_r|) ν_r, per axis
@@ -208,15 +247,15 @@ def _hydro_accelerations(
     f_b = R.T @ ((params.buoyancy - params.m * params.g) * _E3 + force_ext) + thrust * _E3
     # (m + A_t) v_b' = -m ω x v_b - ω x (A_t v_r) - A_t (ω x v_cb) - D_t + F_b
     vb_dot = (
-        -params.m * np.cross(omega_b, v_b) - np.cross(omega_b, a_t * v_r) - a_t * np.cross(omega_b, v_cb) - damp_t + f_b
+        -params.m * _cross(omega_b, v_b) - _cross(omega_b, a_t * v_r) - a_t * _cross(omega_b, v_cb) - damp_t + f_b
     ) / (params.m + a_t)
     # (J + A_r) ω' = -ω x (J ω) - ω x (A_r ω) - v_r x (A_t v_r) - D_r + moments
     w_dot = (
-        -np.cross(omega_b, J * omega_b) - np.cross(omega_b, a_r * omega_b) - np.cross(v_r, a_t * v_r) - damp_r + moments
+        -_cross(omega_b, J * omega_b) - _cross(omega_b, a_r * omega_b) - _cross(v_r, a_t * v_r) - damp_r + moments
     ) / (J + a_r)
 
     acc = np.empty(6)
     # v = R v_b  =>  v' = R (v_b' + ω x v_b)
-    acc[0:3] = R @ (vb_dot + np.cross(omega_b, v_b))
+    acc[0:3] = R @ (vb_dot + _cross(omega_b, v_b))
     acc[3:6] = w_dot
     return acc
