@@ -90,15 +90,17 @@ def hover_linearization(params: VehicleParams, psi0: float = 0.0, channels: int 
     A[0:3, 6:9] = np.eye(3)
     # [phi theta psi]' = W^-1(0, 0) omega_b = omega_b
     A[3:6, 9:12] = np.eye(3)
-    # d/d(phi, theta) of (T0/m) R e3 at phi = theta = 0:  u' = g_app (sψ0 phi + cψ0 theta),  v' = g_app (-cψ0 phi + sψ0 theta)
+    # d/d(phi, theta) of (T0/m) R e3 at phi = theta = 0:
+    #   u' = g_app (sψ0 phi + cψ0 theta),  v' = g_app (-cψ0 phi + sψ0 theta)
     A[6, 3], A[6, 4] = g_app * sp, g_app * cp
     A[7, 3], A[7, 4] = -g_app * cp, g_app * sp
-    # d/d(phi, theta) of M_B / J at hover: M_B ≈ B [-z_b phi;  -z_b theta;  x_b phi + y_b theta] (+ constant B [y_b, -x_b, 0])
+    # d/d(phi, theta) of M_B / J at hover:
+    #   M_B ≈ B [-z_b phi;  -z_b theta;  x_b phi + y_b theta]  (+ the constant B [y_b, -x_b, 0])
     A[9, 3] = -b * params.z_b / J[0]
     A[10, 4] = -b * params.z_b / J[1]
     A[11, 3] = b * params.x_b / J[2]
     A[11, 4] = b * params.y_b / J[2]
-    # gyroscopic and -omega x J omega terms are quadratic in (rates, Omega_r) and vanish at hover (Omega_r = 0)
+    # gyroscopic and -omega x J omega terms are quadratic in (rates, Omega_r): zero at hover (Omega_r = 0)
 
     mix = mixer_matrix(params)
     B = np.zeros((12, 4))
