@@ -103,7 +103,7 @@ class GaussMarkov:
 
     def value(self, t: float) -> float:
         """Process value at time t >= 0 (s); queries must not go backwards past a sample."""
-        k = int(math.floor(t / self.dt + 1e-9))
+        k = math.floor(t / self.dt + 1e-9)
         if k < self._k:
             raise InputError(f"GaussMarkov: time went backwards to t={t} (sample {k} < {self._k})")
         scale = self.sigma * math.sqrt(1.0 - self.a * self.a)
@@ -150,7 +150,9 @@ class DisturbanceGenerator:
         self.seed = int(seed)
         streams = np.random.SeedSequence(self.seed).spawn(6)
         self._noise = [
-            GaussMarkov(s.noise_sigma, s.noise_tau, noise_dt, np.random.default_rng(stream)) if s.noise_sigma > 0 else None
+            GaussMarkov(s.noise_sigma, s.noise_tau, noise_dt, np.random.default_rng(stream))
+            if s.noise_sigma > 0
+            else None
             for s, stream in zip(self.channels, streams, strict=True)
         ]
 

@@ -17,7 +17,7 @@ from .errors import InputError
 from .params import HydroParams, VehicleParams
 from .plant import pack_input, saturate_omega, state_derivative
 
-__all__ = ["PlantSimulator", "rk4_step", "integrate_fixed"]
+__all__ = ["PlantSimulator", "integrate_fixed", "rk4_step"]
 
 Dynamics = Callable[[float, NDArray[np.float64]], NDArray[np.float64]]
 
@@ -93,6 +93,9 @@ class PlantSimulator:
             u[0:4] = saturate_omega(u[0:4], self.params)
         self.omega_applied = u[0:4].copy()
         params, hydro = self.params, self.hydro
-        self.x = integrate_fixed(lambda t, x: state_derivative(t, x, u, params, hydro), self.t, self.x, h, self.max_step)
+        def f(t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
+            return state_derivative(t, x, u, params, hydro)
+
+        self.x = integrate_fixed(f, self.t, self.x, h, self.max_step)
         self.t += h
         return self.x.copy()

@@ -16,9 +16,9 @@ import numpy as np
 from .errors import ParameterError
 
 __all__ = [
+    "PARAMETER_SETS",
     "HydroParams",
     "VehicleParams",
-    "PARAMETER_SETS",
     "vehicle_params",
 ]
 

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .params import HydroParams, VehicleParams
-from .rotation import euler_rates, rotation_matrix
+from .rotation import rotation_matrix
 
 __all__ = [
     "INPUT_NAMES",

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["euler_rates", "euler_rate_matrix", "rotation_matrix", "skew"]
+__all__ = ["euler_rate_matrix", "euler_rates", "rotation_matrix", "skew"]
 
 
 def skew(a: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -19,7 +19,8 @@ def _manoeuvre(max_step: float, hydro: HydroParams | None = None) -> np.ndarray:
     sim.x[9:12] = (0.3, -0.2, 0.5)
     rng = np.random.default_rng(11)
     for _ in range(40):
-        sim.step(0.05, params.hover_omega + rng.uniform(-2, 2, 4), rng.uniform(-0.2, 0.2, 3), rng.uniform(-0.02, 0.02, 3))
+        omega = params.hover_omega + rng.uniform(-2, 2, 4)
+        sim.step(0.05, omega, rng.uniform(-0.2, 0.2, 3), rng.uniform(-0.02, 0.02, 3))
     return sim.x
 
 
