@@ -11,8 +11,6 @@ import dataclasses
 import math
 from dataclasses import dataclass, fields
 
-import numpy as np
-
 from .errors import ParameterError
 
 __all__ = [
@@ -150,14 +148,6 @@ class HydroParams:
                 _check_finite(owner, f"{name}[{i + 1}]", v)
                 if name != "current" and v < 0.0:
                     raise ParameterError(f"{owner}: parameter '{name}[{i + 1}]' must be >= 0, got {v!r}")
-        # numpy copies for the plant's inner loop (not fields: excluded from eq, repr and replace)
-        for name in ("added_mass", "linear_damping", "quadratic_damping", "current"):
-            object.__setattr__(self, f"_{name}_array", np.array(getattr(self, name)))
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(added_mass, linear_damping, quadratic_damping, current) as numpy arrays (read-only use)."""
-        return (self._added_mass_array, self._linear_damping_array,  # type: ignore[attr-defined]
-                self._quadratic_damping_array, self._current_array)  # type: ignore[attr-defined]
 
     def replace(self, **changes: object) -> HydroParams:
         """A copy with some fields changed (validated)."""

@@ -16,7 +16,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .params import HydroParams, VehicleParams
-from .rotation import rotation_matrix
 
 __all__ = [
     "INPUT_NAMES",
@@ -39,9 +38,6 @@ INPUT_NAMES: tuple[str, ...] = (
     "omega1", "omega2", "omega3", "omega4", "Fx", "Fy", "Fz", "Mx", "My", "Mz",
 )
 """Input order of :func:`state_derivative`."""
-
-_E3 = np.array([0.0, 0.0, 1.0])
-
 
 def pack_input(
     omega: NDArray[np.float64],
@@ -153,6 +149,14 @@ def state_derivative(
     this function is the inner loop of every plant step. :func:`rotation_matrix`,
     :func:`mixer_matrix`, :func:`gyro_moment` and :func:`buoyancy_moment` are the readable forms
     of the same terms, and the tests hold the two against each other.
+
+    With hydrodynamics the accelerations follow the body-frame Kirchhoff form with the relative
+    velocity v_r = R^T (v - v_c) of a constant, uniform current v_c:
+      (m + A_t) v_b' = -ω x (m v_b + A_t v_r) - A_t (ω x v_cb) - D_t(v_r) + F_b
+      (J + A_r) ω'   = -ω x ((J + A_r) ω) - v_r x (A_t v_r) - D_r(ω) + moments
+    with v_b = R^T v, v_cb = R^T v_c, F_b = R^T[(B - m g) e3 + F_ext] + T e3, D(y) = (D_l + D_q |y|) y
+    per axis, and v' = R (v_b' + ω x v_b). The term -v_r x (A_t v_r) is the Munk moment. With D = 0
+    and v_c = 0, kinetic energy and the Kirchhoff impulses are conserved (tested).
     """
     del t
     _, _, _, phi, theta, psi, vx, vy, vz, p, q, r = x.tolist()
@@ -202,60 +206,37 @@ def state_derivative(
         dx[11] = ((jx - jy) * p * q + mom_z) / jz
         return dx
 
-    R = rotation_matrix(phi, theta, psi)
-    J = np.array([params.Jxx, params.Jyy, params.Jzz])
-    moments = np.array([mom_x, mom_y, mom_z])
-    dx[6:12] = _hydro_accelerations(R, x[6:9], x[9:12], thrust, moments, u[4:7], J, params, hydro)
-    return dx
-
-
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """a x b for 3-vectors (np.cross costs ~10 µs per call on 3-vectors)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-def _hydro_accelerations(
-    R: NDArray[np.float64],
-    vel: NDArray[np.float64],
-    omega_b: NDArray[np.float64],
-    thrust: float,
-    moments: NDArray[np.float64],
-    force_ext: NDArray[np.float64],
-    J: NDArray[np.float64],
-    params: VehicleParams,
-    hydro: HydroParams,
-) -> NDArray[np.float64]:
-    """Accelerations (inertial u' v' w', body p' q' r') with added mass, damping and current.
-
-    Body-frame Kirchhoff form with relative velocity v_r = R^T (v - v_c) and constant current:
-      (m + A_t) v_b' = -m ω x v_b - ω x (A_t v_r) - A_t (ω x v_cb) - D_t(v_r) + F_b
-      (J + A_r) ω'   = -ω x (J ω) - ω x (A_r ω) - v_r x (A_t v_r) - D_r(ω) + moments
-    where v_b = R^T v, v_cb = R^T v_c, F_b = R^T[(B - m g) e3 + F_ext] + T e3. The term -v_r x (A_t v_r)
-    is the Munk moment. With D = 0 and v_c = 0 kinetic energy and the Kirchhoff impulses are conserved.
-    """
-    added, lin, quad, current = hydro.arrays()
-    a_t, a_r = added[0:3], added[3:6]
-
-    v_b = R.T @ vel
-    v_cb = R.T @ current
-    v_r = v_b - v_cb
-
-    # D(ν_r) ν_r = (D_lin + D_quad |ν_r|) ν_r, per axis
-    damp_t = (lin[0:3] + quad[0:3] * np.abs(v_r)) * v_r
-    damp_r = (lin[3:6] + quad[3:6] * np.abs(omega_b)) * omega_b
-
-    f_b = R.T @ ((params.buoyancy - params.m * params.g) * _E3 + force_ext) + thrust * _E3
-    # (m + A_t) v_b' = -m ω x v_b - ω x (A_t v_r) - A_t (ω x v_cb) - D_t + F_b
-    vb_dot = (
-        -params.m * _cross(omega_b, v_b) - _cross(omega_b, a_t * v_r) - a_t * _cross(omega_b, v_cb) - damp_t + f_b
-    ) / (params.m + a_t)
-    # (J + A_r) ω' = -ω x (J ω) - ω x (A_r ω) - v_r x (A_t v_r) - D_r + moments
-    w_dot = (
-        -_cross(omega_b, J * omega_b) - _cross(omega_b, a_r * omega_b) - _cross(v_r, a_t * v_r) - damp_r + moments
-    ) / (J + a_r)
-
-    acc = np.empty(6)
+    # hydrodynamics: rows of R (R^T maps inertial to body)
+    r11, r12 = ct * cp - sf * st * sp, -cf * sp
+    r21, r22 = ct * sp + sf * st * cp, cf * cp
+    r31, r32 = -cf * st, sf
+    ax, ay, az, ap, aq, ar = hydro.added_mass
+    dlx, dly, dlz, dlp, dlq, dlr = hydro.linear_damping
+    dqx, dqy, dqz, dqp, dqq, dqr = hydro.quadratic_damping
+    cx, cy, cz = hydro.current
+    # v_b = R^T v,  v_cb = R^T v_c,  v_r = v_b - v_cb
+    vbx, vby, vbz = r11 * vx + r21 * vy + r31 * vz, r12 * vx + r22 * vy + r32 * vz, r13 * vx + r23 * vy + r33 * vz
+    cbx, cby, cbz = r11 * cx + r21 * cy + r31 * cz, r12 * cx + r22 * cy + r32 * cz, r13 * cx + r23 * cy + r33 * cz
+    vrx, vry, vrz = vbx - cbx, vby - cby, vbz - cbz
+    # F_b = R^T [(B - m g) e3 + F_ext] + T e3
+    net_z = b - m * params.g + fz
+    fbx = r11 * fx + r21 * fy + r31 * net_z
+    fby = r12 * fx + r22 * fy + r32 * net_z
+    fbz = r13 * fx + r23 * fy + r33 * net_z + thrust
+    # (m + A_t) v_b' = -m ω x v_b - ω x (A_t v_r) - A_t (ω x v_cb) - (D_l + D_q |v_r|) v_r + F_b
+    px, py, pz = m * vbx + ax * vrx, m * vby + ay * vry, m * vbz + az * vrz
+    dvbx = (-(q * pz - r * py) - ax * (q * cbz - r * cby) - (dlx + dqx * abs(vrx)) * vrx + fbx) / (m + ax)
+    dvby = (-(r * px - p * pz) - ay * (r * cbx - p * cbz) - (dly + dqy * abs(vry)) * vry + fby) / (m + ay)
+    dvbz = (-(p * py - q * px) - az * (p * cby - q * cbx) - (dlz + dqz * abs(vrz)) * vrz + fbz) / (m + az)
     # v = R v_b  =>  v' = R (v_b' + ω x v_b)
-    acc[0:3] = R @ (vb_dot + _cross(omega_b, v_b))
-    acc[3:6] = w_dot
-    return acc
+    ex, ey, ez = dvbx + q * vbz - r * vby, dvby + r * vbx - p * vbz, dvbz + p * vby - q * vbx
+    dx[6] = r11 * ex + r12 * ey + r13 * ez
+    dx[7] = r21 * ex + r22 * ey + r23 * ez
+    dx[8] = r31 * ex + r32 * ey + r33 * ez
+    # (J + A_r) ω' = -ω x ((J + A_r) ω) - v_r x (A_t v_r) - (D_l + D_q |ω|) ω + moments  (Munk: -v_r x A_t v_r)
+    hx, hy, hz = (params.Jxx + ap) * p, (params.Jyy + aq) * q, (params.Jzz + ar) * r
+    tx, ty, tz = ax * vrx, ay * vry, az * vrz
+    dx[9] = (-(q * hz - r * hy) - (vry * tz - vrz * ty) - (dlp + dqp * abs(p)) * p + mom_x) / (params.Jxx + ap)
+    dx[10] = (-(r * hx - p * hz) - (vrz * tx - vrx * tz) - (dlq + dqq * abs(q)) * q + mom_y) / (params.Jyy + aq)
+    dx[11] = (-(p * hy - q * hx) - (vrx * ty - vry * tx) - (dlr + dqr * abs(r)) * r + mom_z) / (params.Jzz + ar)
+    return dx

@@ -247,3 +247,39 @@ def test_scalar_derivative_matches_vector_form(set_name: str) -> None:
         u = pack_input(rng.uniform(-15, 15, 4), rng.uniform(-1, 1, 3), rng.uniform(-0.2, 0.2, 3))
         np.testing.assert_allclose(state_derivative(0.0, x, u, params), _readable_rigid_derivative(x, u, params),
                                    rtol=1e-12, atol=1e-12)
+
+
+def _vector_hydro_accelerations(x: np.ndarray, u: np.ndarray, params: VehicleParams, hydro: HydroParams) -> np.ndarray:
+    """The Kirchhoff form of the plant's docstring written with numpy vectors: the second implementation."""
+    from components.plant import gyro_moment
+
+    R = rotation_matrix(*x[3:6])
+    thrust, tau = mixer(u[0:4], params)
+    e3 = np.array([0.0, 0.0, 1.0])
+    J = np.array([params.Jxx, params.Jyy, params.Jzz])
+    a = np.array(hydro.added_mass)
+    a_t, a_r = a[:3], a[3:]
+    lin, quad = np.array(hydro.linear_damping), np.array(hydro.quadratic_damping)
+    w = x[9:12]
+    v_b = R.T @ x[6:9]
+    v_cb = R.T @ np.array(hydro.current)
+    v_r = v_b - v_cb
+    f_b = R.T @ ((params.buoyancy - params.m * params.g) * e3 + u[4:7]) + thrust * e3
+    moments = tau + gyro_moment(w, u[0:4], params) + buoyancy_moment(x[3], x[4], params) + u[7:10]
+    vb_dot = (-np.cross(w, params.m * v_b + a_t * v_r) - a_t * np.cross(w, v_cb)
+              - (lin[:3] + quad[:3] * np.abs(v_r)) * v_r + f_b) / (params.m + a_t)
+    w_dot = (-np.cross(w, (J + a_r) * w) - np.cross(v_r, a_t * v_r) - (lin[3:] + quad[3:] * np.abs(w)) * w
+             + moments) / (J + a_r)
+    return np.concatenate([R @ (vb_dot + np.cross(w, v_b)), w_dot])
+
+
+def test_scalar_hydrodynamics_match_vector_form() -> None:
+    params = vehicle_params(x_b=0.002, y_b=-0.003)
+    hydro = HydroParams(enabled=True, current=(0.1, -0.05, 0.02))
+    rng = np.random.default_rng(10)
+    for _ in range(50):
+        x = rng.uniform(-1.2, 1.2, 12)
+        u = pack_input(rng.uniform(-15, 15, 4), rng.uniform(-1, 1, 3), rng.uniform(-0.2, 0.2, 3))
+        dx = state_derivative(0.0, x, u, params, hydro)
+        np.testing.assert_allclose(dx[6:12], _vector_hydro_accelerations(x, u, params, hydro), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(dx[0:6], state_derivative(0.0, x, u, params)[0:6], rtol=1e-15)
