@@ -1,0 +1,33 @@
+"""Run every benchmark of bench/ in turn; each script updates its own section of docs/benchmarks.md.
+
+Usage: python bench/run_all.py [NAME ...]   (names without the bench_ prefix, e.g. plant control master)
+Run on a quiet machine: each script reports medians of repeated runs.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def main(argv: list[str]) -> int:
+    scripts = sorted(HERE.glob("bench_*.py"))
+    if argv:
+        wanted = {f"bench_{name}.py" for name in argv}
+        unknown = wanted - {s.name for s in scripts}
+        if unknown:
+            print(f"unknown benchmark(s) {sorted(unknown)}; available: {[s.stem[6:] for s in scripts]}", file=sys.stderr)
+            return 2
+        scripts = [s for s in scripts if s.name in wanted]
+    status = 0
+    for script in scripts:
+        print(f"== {script.name}", flush=True)
+        status |= subprocess.call([sys.executable, str(script)], cwd=HERE.parent)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
