@@ -1,0 +1,294 @@
+"""Extended-state observer (ESO) of the UUV, discrete, in current-estimator form (DESIGN.md section 4).
+
+Model: the hover linearisation of :mod:`components.linearization` extended with k = 4 (w', p', q', r')
+or k = 6 (u', v', w', p', q', r') constant lumped disturbance accelerations, z = [x (12); d (k)],
+d' = 0, discretised with a zero-order hold at the step h the caller actually uses. Each step, with the
+rotor speeds Ω applied during the step that just ended and the new measurement y = [x y z phi theta psi]::
+
+    dnu = Ω|Ω| - nu0                       (applied input, rad²/s²)
+    z⁻  = Ad z + Bu dnu                    (predict)
+    z   = z⁻ + L (y - C z⁻)                (correct: current estimator)
+
+so that the estimation error obeys e_k = (I - L C) Ad e_{k-1}; its eigenvalues are those of Ad - L C Ad.
+
+Gains:
+- ``method = "bandwidth"``: one pole cluster per chain. A chain is (position, velocity[, disturbance])
+  for x, y, z and (angle, rate[, disturbance]) for phi, theta, psi, the disturbance state belonging to
+  the chain when that channel is estimated. The hover model couples the chains one way only (attitude
+  -> translation through the tilt block, roll/pitch -> yaw through the buoyancy moment), so with an
+  ordering phi, theta, psi, x, y, z the matrix Ad is block lower-triangular. A block-diagonal gain
+  (each chain corrected by its own measurement only) keeps (I - L C) Ad block-triangular, whose
+  eigenvalues are those of the diagonal blocks: each chain's gain is placed exactly on its own
+  single-output pair (Ad_ii, c Ad_ii) with Ackermann's formula (:func:`control.acker`), which accepts
+  repeated poles (the multi-output :func:`control.place` refuses a pole repeated more than
+  rank(C) times and iterates slowly). Continuous poles -ω (1 + spread·j), j centred on 0 (spread = 0:
+  (s + ω)^n, the classic bandwidth parameterisation), are mapped to z = exp(-λ h).
+- ``method = "kalman"``: steady-state Kalman gain of the current estimator, L = P C^T (C P C^T + R)^-1
+  with P the a-priori covariance from :func:`control.dare`, process noise Qd = diag(q) h.
+
+``extended = False`` is the baseline: the same observer without disturbance states (dhat = 0).
+Gains are cached per (h, linearisation yaw); the yaw follows the measured yaw in steps of
+``yaw_tolerance`` when ``track_yaw`` is set.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import InputError, ParameterError
+from .linearization import DISTURBANCE_ROWS, HoverModel, discretize, extended_model, hover_linearization
+from .params import VehicleParams
+
+__all__ = ["ExtendedStateObserver", "ObserverGains"]
+
+Vec = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ObserverGains:
+    """Discrete observer matrices for one step size and linearisation yaw."""
+
+    h: float
+    """Observer step, s."""
+    psi0: float
+    """Yaw of the linearisation, rad."""
+    Ad: NDArray[np.float64]
+    """(n, n) ZOH state matrix of the (extended) model, n = 12 + k (12 for the baseline)."""
+    Bu: NDArray[np.float64]
+    """(n, 4) ZOH input matrix for delta-nu."""
+    C: NDArray[np.float64]
+    """(6, n) measurement matrix."""
+    L: NDArray[np.float64]
+    """(n, 6) current-estimator gain."""
+    poles: NDArray[np.complex128]
+    """Discrete poles asked for (bandwidth method, chain by chain) or obtained (Kalman method)."""
+    model: HoverModel
+    """The continuous hover model the matrices come from."""
+
+
+def _as3(owner: str, name: str, value: float | NDArray) -> NDArray[np.float64]:
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
+        raise ParameterError(f"{owner}: parameter '{name}' must be 1 or 3 finite values > 0 (rad/s), got {value!r}")
+    return arr
+
+
+def _cluster(omega: float, n: int, spread: float) -> list[float]:
+    """n continuous pole magnitudes around omega: omega (1 + spread (j - (n-1)/2)), j = 0..n-1."""
+    return [omega * (1.0 + spread * (j - 0.5 * (n - 1))) for j in range(n)]
+
+
+class ExtendedStateObserver:
+    """Discrete extended-state observer (or the baseline Luenberger observer with ``extended=False``).
+
+    Parameters
+    ----------
+    params : VehicleParams
+        Nominal vehicle model.
+    channels : int
+        4 (w', p', q', r') or 6 (u', v', w', p', q', r') disturbance channels.
+    extended : bool
+        False for the baseline observer without disturbance states.
+    method : str
+        "bandwidth" (pole placement, one cluster per chain) or "kalman" (steady-state Kalman gain).
+    bandwidth_position, bandwidth_attitude : float or (3,)
+        Observer bandwidths ω_o of the x, y, z and phi, theta, psi chains, rad/s.
+    spread : float
+        Relative spread of the poles within a cluster (default 0: all poles of a chain at -ω).
+    process_noise : (n,) or None
+        Kalman method: continuous process-noise intensities per extended state (defaults given below).
+    measurement_noise : (6,) or None
+        Kalman method: measurement variances of x y z (m²) and phi theta psi (rad²).
+    psi0 : float
+        Initial linearisation yaw, rad.
+    track_yaw : bool
+        Re-linearise at the measured yaw, quantised to ``yaw_tolerance`` (rad).
+    """
+
+    def __init__(
+        self,
+        params: VehicleParams,
+        *,
+        channels: int = 4,
+        extended: bool = True,
+        method: str = "bandwidth",
+        bandwidth_position: float | NDArray = 6.0,
+        bandwidth_attitude: float | NDArray = 18.0,
+        spread: float = 0.0,
+        process_noise: NDArray | None = None,
+        measurement_noise: NDArray | None = None,
+        psi0: float = 0.0,
+        track_yaw: bool = True,
+        yaw_tolerance: float = 0.05,
+    ) -> None:
+        owner = "ExtendedStateObserver"
+        if channels not in DISTURBANCE_ROWS:
+            raise ParameterError(f"{owner}: parameter 'channels' must be 4 or 6, got {channels!r}")
+        if method not in ("bandwidth", "kalman"):
+            import difflib
+
+            near = difflib.get_close_matches(str(method), ["bandwidth", "kalman"], n=1)
+            raise ParameterError(f"{owner}: parameter 'method' must be 'bandwidth' or 'kalman', got {method!r}"
+                                 + (f"; did you mean '{near[0]}'?" if near else ""))
+        if not (math.isfinite(spread) and 0.0 <= spread < 0.5):
+            raise ParameterError(f"{owner}: parameter 'spread' must be in [0, 0.5), got {spread!r}")
+        if not (math.isfinite(yaw_tolerance) and yaw_tolerance > 0.0):
+            raise ParameterError(f"{owner}: parameter 'yaw_tolerance' must be > 0, got {yaw_tolerance!r}")
+        self.params = params
+        self.channels = int(channels)
+        self.extended = bool(extended)
+        self.method = method
+        self.bandwidth_position = _as3(owner, "bandwidth_position", bandwidth_position)
+        self.bandwidth_attitude = _as3(owner, "bandwidth_attitude", bandwidth_attitude)
+        self.spread = float(spread)
+        self.n = 12 + (self.channels if self.extended else 0)
+        self.process_noise = (
+            self._default_process_noise() if process_noise is None else np.asarray(process_noise, float)
+        )
+        self.measurement_noise = (
+            np.array([1e-6] * 3 + [1e-6] * 3) if measurement_noise is None else np.asarray(measurement_noise, float)
+        )
+        if self.process_noise.shape != (self.n,) or np.any(self.process_noise < 0):
+            raise ParameterError(f"{owner}: parameter 'process_noise' must be {self.n} values >= 0")
+        if self.measurement_noise.shape != (6,) or np.any(self.measurement_noise <= 0):
+            raise ParameterError(f"{owner}: parameter 'measurement_noise' must be 6 values > 0")
+        self.psi0 = float(psi0)
+        self.track_yaw = bool(track_yaw)
+        self.yaw_tolerance = float(yaw_tolerance)
+        self._cache: dict[tuple[float, float], ObserverGains] = {}
+        self._rows = np.array(DISTURBANCE_ROWS[self.channels]) - 6
+        self._z = np.zeros(self.n)
+        self._initialized = False
+        self.linearization_yaw = self.psi0
+        """Yaw (rad) of the model used by the last step."""
+
+    # ------------------------------------------------------------------ gains
+    def _default_process_noise(self) -> NDArray[np.float64]:
+        # intensities: small on kinematics, larger on accelerations, largest on the disturbances
+        q = np.array([1e-8] * 6 + [1e-4] * 3 + [1e-3] * 3)
+        return np.concatenate([q, np.full(self.channels, 1.0)]) if self.extended else q
+
+    def _yaw_key(self, psi: float) -> float:
+        if not self.track_yaw:
+            return self.psi0
+        # quantise to the tolerance and wrap to [-pi, pi): the model depends on sin/cos of psi0 only
+        q = self.yaw_tolerance * round(psi / self.yaw_tolerance)
+        return (q + math.pi) % (2.0 * math.pi) - math.pi
+
+    def gains(self, h: float, psi0: float | None = None) -> ObserverGains:
+        """Observer matrices for step ``h`` (s) and linearisation yaw ``psi0`` (rad), cached."""
+        if not (math.isfinite(h) and h > 0.0):
+            raise InputError(f"ExtendedStateObserver: step 'h' must be finite and > 0, got {h!r}")
+        psi = self.psi0 if psi0 is None else float(psi0)
+        key = (round(float(h), 12), psi)
+        cached = self._cache.get(key)
+        if cached is None:
+            cached = self._compute_gains(float(h), psi)
+            self._cache[key] = cached
+        return cached
+
+    def _chains(self) -> list[tuple[int, list[int], float]]:
+        """(measured index, state indices, bandwidth) of each chain, in the order phi, theta, psi, x, y, z."""
+        rows = list(DISTURBANCE_ROWS[self.channels]) if self.extended else []
+        chains = []
+        for axis in range(3):
+            idx = [3 + axis, 9 + axis] + ([12 + rows.index(9 + axis)] if (9 + axis) in rows else [])
+            chains.append((3 + axis, idx, float(self.bandwidth_attitude[axis])))
+        for axis in range(3):
+            idx = [axis, 6 + axis] + ([12 + rows.index(6 + axis)] if (6 + axis) in rows else [])
+            chains.append((axis, idx, float(self.bandwidth_position[axis])))
+        return chains
+
+    def _compute_gains(self, h: float, psi0: float) -> ObserverGains:
+        model = hover_linearization(self.params, psi0=psi0, channels=self.channels)
+        Ae, Be, Ce = extended_model(model, extended=self.extended)
+        Ad, Bu = discretize(Ae, Be, h)
+        CAd = Ce @ Ad
+        if self.method == "bandwidth":
+            L = np.zeros((self.n, 6))
+            poles_list: list[complex] = []
+            for meas, idx, omega_o in self._chains():
+                lam = _cluster(omega_o, len(idx), self.spread)
+                # continuous pole -λ  ->  discrete pole exp(-λ h)
+                chain_poles = np.exp(-np.array(lam) * h)
+                Aii = Ad[np.ix_(idx, idx)]
+                # single output: the chain's first state (its measured position or angle)
+                cA = Aii[0:1, :]
+                # eig(Aii^T - (c Aii)^T l^T) = poles  <=>  eig(Aii - l c Aii) = poles
+                li = np.asarray(control.acker(Aii.T, cA.T, chain_poles)).reshape(-1)
+                L[idx, meas] = li
+                poles_list += list(chain_poles)
+            poles = np.array(poles_list)
+        else:
+            Qd = np.diag(self.process_noise) * h
+            Rm = np.diag(self.measurement_noise)
+            # P = Ad P Ad^T - Ad P C^T (C P C^T + R)^-1 C P Ad^T + Qd  (a-priori covariance)
+            P, _, _ = control.dare(Ad.T, Ce.T, Qd, Rm)
+            # L = P C^T (C P C^T + R)^-1
+            L = np.linalg.solve(Ce @ P @ Ce.T + Rm, Ce @ P).T
+            poles = np.linalg.eigvals(Ad - L @ CAd)
+        return ObserverGains(h=h, psi0=psi0, Ad=Ad, Bu=Bu, C=Ce, L=L, poles=np.asarray(poles), model=model)
+
+    # ------------------------------------------------------------------ state
+    def reset(self, y: Vec | None = None, xhat: Vec | None = None) -> None:
+        """Forget the estimate; the next :meth:`step` initialises it from its measurement (or from ``xhat``)."""
+        self._z = np.zeros(self.n)
+        self._initialized = False
+        if xhat is not None:
+            self._z[0:12] = np.asarray(xhat, dtype=float)
+            self._initialized = True
+        elif y is not None:
+            self._z[0:6] = np.asarray(y, dtype=float)
+            self._initialized = True
+
+    @property
+    def xhat(self) -> Vec:
+        """(12,) state estimate, DESIGN.md state order."""
+        return self._z[0:12].copy()
+
+    @property
+    def dhat(self) -> Vec:
+        """(6,) lumped disturbance estimate on u' v' w' p' q' r' (m/s², rad/s²); 0 where not estimated."""
+        out = np.zeros(6)
+        if self.extended:
+            out[self._rows] = self._z[12:]
+        return out
+
+    def step(self, y: Vec, omega: Vec, h: float) -> tuple[Vec, Vec]:
+        """One observer update; returns (xhat (12,), dhat (6,)).
+
+        Parameters
+        ----------
+        y : (6,) measured x, y, z (m) and phi, theta, psi (rad).
+        omega : (4,) rotor speeds applied during the step that just ended, rad/s.
+        h : float
+            Length of that step, s (the gains follow it; cached per value).
+        """
+        y = np.asarray(y, dtype=float)
+        omega = np.asarray(omega, dtype=float)
+        if y.shape != (6,) or not np.all(np.isfinite(y)):
+            raise InputError(f"ExtendedStateObserver: input 'y' (x y z phi theta psi) must be 6 finite values, got {y}")
+        if omega.shape != (4,) or not np.all(np.isfinite(omega)):
+            raise InputError(f"ExtendedStateObserver: input 'omega' must be 4 finite rotor speeds (rad/s), got {omega}")
+        if not self._initialized:
+            self._z[:] = 0.0
+            self._z[0:6] = y
+            self._initialized = True
+            return self.xhat, self.dhat
+        g = self.gains(h, self._yaw_key(float(y[5])))
+        self.linearization_yaw = g.psi0
+        # dnu = Ω|Ω| - nu0
+        dnu = omega * np.abs(omega) - self.params.hover_nu
+        # z⁻ = Ad z + Bu dnu
+        z_pred = g.Ad @ self._z + g.Bu @ dnu
+        innov = y - z_pred[0:6]
+        # yaw innovation wrapped to (-pi, pi]
+        innov[5] = math.atan2(math.sin(innov[5]), math.cos(innov[5]))
+        # z = z⁻ + L (y - C z⁻)
+        self._z = z_pred + g.L @ innov
+        return self.xhat, self.dhat

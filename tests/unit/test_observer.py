@@ -1,0 +1,154 @@
+"""Extended-state observer: observability, pole placement, convergence on the linear and nonlinear plant."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+import scipy.linalg
+
+from components.errors import InputError, ParameterError
+from components.integrators import PlantSimulator
+from components.linearization import DISTURBANCE_ROWS, discretize, extended_model, hover_linearization
+from components.observer import ExtendedStateObserver
+from components.params import vehicle_params
+from components.plant import hover_state, omega_from_nu, pack_input, state_derivative
+
+PARAMS = vehicle_params("table1")
+
+
+@pytest.mark.parametrize("channels", (4, 6))
+@pytest.mark.parametrize("psi0", (0.0, 1.3))
+def test_extended_model_is_observable(channels, psi0):
+    model = hover_linearization(PARAMS, psi0=psi0, channels=channels)
+    Ae, _, Ce = extended_model(model)
+    n = 12 + channels
+    assert np.linalg.matrix_rank(control.obsv(Ae, Ce)) == n
+    # the discrete current-estimator pair (Ad, C Ad) as well
+    Ad, _ = discretize(Ae, np.zeros((n, 1)), 0.01)
+    assert np.linalg.matrix_rank(control.obsv(Ad, Ce @ Ad)) == n
+    # measuring the angles only loses the positions: the rank test can fail
+    assert np.linalg.matrix_rank(control.obsv(Ae, Ce[3:6])) < n
+
+
+@pytest.mark.parametrize(("channels", "extended"), [(4, True), (6, True), (4, False)])
+@pytest.mark.parametrize("spread", (0.0, 0.1))
+def test_placed_poles_are_where_asked(channels, extended, spread):
+    obs = ExtendedStateObserver(PARAMS, channels=channels, extended=extended, bandwidth_position=(5, 6, 7),
+                                bandwidth_attitude=(15, 18, 20), spread=spread)
+    for h in (0.01, 0.02):
+        g = obs.gains(h, psi0=0.8)
+        n = 12 + (channels if extended else 0)
+        assert g.L.shape == (n, 6)
+        # asked: exp(-λ h) with λ = ω (1 + spread j) per chain
+        lam = -np.log(g.poles.real) / h
+        assert np.all(np.abs(g.poles.imag) == 0)
+        expected = []
+        rows = DISTURBANCE_ROWS[channels] if extended else ()
+        for w, row in zip((15, 18, 20, 5, 6, 7), (9, 10, 11, 6, 7, 8), strict=True):
+            nc = 3 if row in rows else 2
+            expected += [w * (1 + spread * (j - (nc - 1) / 2)) for j in range(nc)]
+        np.testing.assert_allclose(np.sort(lam), np.sort(expected), rtol=1e-12)
+        err = g.Ad - g.L @ g.C @ g.Ad
+        # characteristic polynomial (well conditioned even for repeated poles)
+        np.testing.assert_allclose(np.poly(err), np.poly(g.poles), atol=1e-9)
+        if spread > 0:
+            eig = np.sort_complex(np.linalg.eigvals(err))
+            np.testing.assert_allclose(eig, np.sort_complex(g.poles.astype(complex)), atol=1e-9)
+
+
+def test_gains_follow_the_step_size_and_are_cached():
+    obs = ExtendedStateObserver(PARAMS, channels=6)
+    g1 = obs.gains(0.01)
+    g2 = obs.gains(0.02)
+    assert obs.gains(0.01) is g1
+    assert not np.allclose(g1.L, g2.L)
+    y = np.zeros(6)
+    omega = np.full(4, PARAMS.hover_omega)
+    obs.step(y, omega, 0.01)
+    obs.step(y, omega, 0.02)
+    assert (0.02, 0.0) in obs._cache
+
+
+def test_kalman_gain_solves_the_riccati_equation():
+    obs = ExtendedStateObserver(PARAMS, channels=6, method="kalman")
+    g = obs.gains(0.01)
+    Qd = np.diag(obs.process_noise) * 0.01
+    Rm = np.diag(obs.measurement_noise)
+    P = scipy.linalg.solve_discrete_are(g.Ad.T, g.C.T, Qd, Rm)
+    L = P @ g.C.T @ np.linalg.inv(g.C @ P @ g.C.T + Rm)
+    np.testing.assert_allclose(g.L, L, rtol=1e-6, atol=1e-9)
+    assert np.max(np.abs(np.linalg.eigvals(g.Ad - g.L @ g.C @ g.Ad))) < 1.0
+
+
+@pytest.mark.parametrize("channels", (4, 6))
+@pytest.mark.parametrize("method", ("bandwidth", "kalman"))
+def test_converges_on_the_linear_plant_with_constant_disturbance(channels, method):
+    """Linear plant discretised independently (scipy expm of [[Ae, Be], [0, 0]]), random inputs."""
+    psi0, h = 0.7, 0.01
+    model = hover_linearization(PARAMS, psi0=psi0, channels=channels)
+    Ae, Be, _ = extended_model(model)
+    n = Ae.shape[0]
+    M = np.zeros((n + 4, n + 4))
+    M[:n, :n], M[:n, n:] = Ae, Be
+    E = scipy.linalg.expm(M * h)
+    Phi, Gam = E[:n, :n], E[:n, n:]
+    rng = np.random.default_rng(11)
+    d = rng.normal(scale=0.3, size=channels)
+    z = np.concatenate([hover_state(psi0, (1.0, -2.0, -3.0)), d])
+    z[6:12] = rng.normal(scale=0.2, size=6)
+    obs = ExtendedStateObserver(PARAMS, channels=channels, method=method, psi0=psi0, track_yaw=False)
+    dnu = np.zeros(4)
+    for _ in range(600):
+        # y_k from the plant, the input applied over the last step
+        obs.step(z[0:6], omega_from_nu(PARAMS.hover_nu + dnu), h)
+        dnu = rng.normal(scale=2.0, size=4)
+        z = Phi @ z + Gam @ dnu
+    xhat, dhat = obs.step(z[0:6], omega_from_nu(PARAMS.hover_nu + dnu), h)
+    np.testing.assert_allclose(xhat, z[0:12], atol=1e-6)
+    d6 = np.zeros(6)
+    d6[np.array(DISTURBANCE_ROWS[channels]) - 6] = d
+    np.testing.assert_allclose(dhat, d6, atol=1e-6)
+
+
+def test_converges_to_the_lumped_disturbance_on_the_nonlinear_plant():
+    """Nonlinear plant held near hover by LQR on the true state under constant force and torque.
+
+    At the closed-loop steady state the observer's only fixed point has dhat equal to the lumped
+    disturbance d = [f(x, u, F, M) - A x - B dnu]_(accelerations) of its own linear model.
+    """
+    h = 0.01
+    model = hover_linearization(PARAMS, psi0=0.0, channels=6)
+    Ad, Bd = discretize(model.A, model.B, h)
+    K, _, _ = control.dlqr(Ad, Bd, np.diag([4, 4, 4, 2, 2, 2, 2, 2, 2, .2, .2, .2]), 2e-4 * np.eye(4))
+    force, torque = np.array([0.1, -0.08, 0.3]), np.array([0.01, -0.008, 0.02])
+    obs = ExtendedStateObserver(PARAMS, channels=6)
+    sim = PlantSimulator(PARAMS, x0=hover_state(0.0, (0.2, -0.1, 0.1)))
+    omega = np.full(4, PARAMS.hover_omega)
+    for _ in range(2500):
+        xhat, dhat = obs.step(sim.x[0:6], sim.omega_applied, h)
+        omega = omega_from_nu(PARAMS.hover_nu - K @ sim.x)
+        sim.step(h, omega, force, torque)
+    xhat, dhat = obs.step(sim.x[0:6], sim.omega_applied, h)
+    x = sim.x
+    lin = hover_linearization(PARAMS, psi0=obs.linearization_yaw, channels=6)
+    f = state_derivative(0.0, x, pack_input(sim.omega_applied, force, torque), PARAMS)
+    dnu = sim.omega_applied * np.abs(sim.omega_applied) - PARAMS.hover_nu
+    d_lumped = (f - lin.A @ x - lin.B @ dnu)[6:12]
+    # the lumped disturbance differs from the external one (tilt nonlinearity): the test sees the difference
+    assert np.abs(d_lumped[0:3] - force / PARAMS.m).max() > 1e-3
+    np.testing.assert_allclose(dhat, d_lumped, atol=1e-6)
+    np.testing.assert_allclose(xhat, x, atol=1e-6)
+
+
+def test_baseline_has_no_disturbance_estimate_and_bad_inputs_are_named():
+    obs = ExtendedStateObserver(PARAMS, extended=False)
+    obs.step(np.zeros(6), np.zeros(4), 0.01)
+    _, dhat = obs.step(np.full(6, 0.1), np.zeros(4), 0.01)
+    np.testing.assert_array_equal(dhat, 0.0)
+    with pytest.raises(InputError, match="'y'"):
+        obs.step(np.zeros(5), np.zeros(4), 0.01)
+    with pytest.raises(InputError, match="'omega'"):
+        obs.step(np.zeros(6), np.array([0, 0, np.nan, 0]), 0.01)
+    with pytest.raises(ParameterError, match="did you mean 'kalman'"):
+        ExtendedStateObserver(PARAMS, method="kalmann")
