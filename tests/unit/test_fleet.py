@@ -1,0 +1,73 @@
+"""Fleet expansion of scenario tables: names rewritten per vehicle, shared parts kept once."""
+
+from __future__ import annotations
+
+import pytest
+
+from orchestration.errors import ScenarioError
+from orchestration.fleet import expand_fleet
+
+BASE = {
+    "simulation": {"stop": 1.0, "step": 0.01, "seed_to": ["disturbance.seed"]},
+    "components": {
+        "plant": {"fmu": "p.fmu"},
+        "controller": {"fmu": "c.fmu", "start_values": {"k": 2.0}},
+        "current": {"fmu": "w.fmu"},
+    },
+    "connections": [
+        {"from": "controller.omega[1:4]", "to": "plant.omega[1:4]"},
+        {"from": ["plant.x", "plant.y"], "to": ["controller.xhat[1]", "controller.xhat[2]"]},
+        {"from": "current.v[1:3]", "to": "plant.current[1:3]"},
+    ],
+    "recording": {"signals": ["plant.*", "current.v[1]"]},
+    "metrics": [{"name": "rms", "kind": "rms", "expr": "hypot(plant.x - 1, plant.y)"},
+                {"name": "cur", "kind": "max", "expr": "current.v[1]"}],
+    "plots": [{"file": "pos.png", "signals": ["plant.x"]}],
+    "variants": {"slow": {"start_values": {"controller": {"k": 1.0}, "current": {"v0": 0.1}}}},
+    "fleet": {"count": 2, "template": ["plant", "controller"],
+              "start_values": {"controller.target[1]": [1.0, 5.0]}},
+}
+
+
+def test_template_components_are_copied_and_renamed() -> None:
+    out = expand_fleet(BASE)
+    assert list(out["components"]) == ["plant_1", "plant_2", "controller_1", "controller_2", "current"]
+    assert out["components"]["controller_2"]["start_values"] == {"k": 2.0, "target[1]": 5.0}
+    assert out["components"]["controller_1"]["start_values"] == {"k": 2.0, "target[1]": 1.0}
+    assert "fleet" not in out and "fleet" in BASE  # input untouched
+
+
+def test_connections_metrics_plots_and_variants_are_repeated_per_vehicle() -> None:
+    out = expand_fleet(BASE)
+    conns = [(c["from"], c["to"]) for c in out["connections"]]
+    assert ("controller_2.omega[1:4]", "plant_2.omega[1:4]") in conns
+    assert (["plant_1.x", "plant_1.y"], ["controller_1.xhat[1]", "controller_1.xhat[2]"]) in conns
+    assert ("current.v[1:3]", "plant_1.current[1:3]") in conns  # shared source feeds every vehicle
+    assert ("current.v[1:3]", "plant_2.current[1:3]") in conns
+    assert len(conns) == 6
+    assert out["recording"]["signals"] == ["plant_1.*", "plant_2.*", "current.v[1]"]
+    assert [m["name"] for m in out["metrics"]] == ["rms_1", "rms_2", "cur"]
+    assert out["metrics"][1]["expr"] == "hypot(plant_2.x - 1, plant_2.y)"
+    assert [p["file"] for p in out["plots"]] == ["pos_1.png", "pos_2.png"]
+    assert out["variants"]["slow"]["start_values"] == {"controller_1": {"k": 1.0}, "controller_2": {"k": 1.0},
+                                                       "current": {"v0": 0.1}}
+    assert out["simulation"]["seed_to"] == ["disturbance.seed"]  # not a template component: kept
+
+
+def test_names_inside_other_identifiers_are_not_rewritten() -> None:
+    data = dict(BASE, components={**BASE["components"], "plant2": {"fmu": "q.fmu"}},
+                connections=[{"from": "plant2.x", "to": "controller.xhat[1]"}])
+    out = expand_fleet(data)
+    assert [c["from"] for c in out["connections"]] == ["plant2.x", "plant2.x"]
+
+
+@pytest.mark.parametrize(
+    ("fleet", "pattern"),
+    [({"count": 0, "template": ["plant"]}, "'count' must be an integer >= 1"),
+     ({"count": 2, "template": ["plnt"]}, "did you mean 'plant'"),
+     ({"count": 2, "template": ["plant"], "start_values": {"plant.m": [1.0]}}, "needs a list of 2 values"),
+     ({"count": 2, "template": ["plant"], "cout": 3}, "unknown key 'cout'")],
+)
+def test_bad_fleet_tables(fleet: dict, pattern: str) -> None:
+    with pytest.raises(ScenarioError, match=pattern):
+        expand_fleet(dict(BASE, fleet=fleet))
