@@ -1,0 +1,167 @@
+"""UUVPlant FMU adapter: :class:`components.integrators.PlantSimulator` behind FMI 2.0 co-simulation.
+
+Interface (DESIGN.md section 5), structured names 1-based:
+
+- inputs ``omega[1..4]`` rotor speed commands (rad/s), ``force[1..3]`` external force (N, inertial
+  frame), ``torque[1..3]`` external moment (N·m, body frame);
+- outputs ``x y z phi theta psi u v w p q r`` (state order of DESIGN.md section 1) and the diagnostic
+  ``omega_applied[1..4]``, the saturated rotor speeds the plant actually applied (rad/s);
+- parameters: every field of :class:`components.params.VehicleParams` under its own name,
+  ``parameter_set``, ``hydro``, ``added_mass[1..6]``, ``linear_damping[1..6]``,
+  ``quadratic_damping[1..6]``, ``current[1..3]``, ``x0[1..12]`` and ``max_step``.
+
+Parameter-set rule: ``parameter_set`` ('table1' or 'paper_literal') chooses the base values of the
+vehicle parameters; every vehicle parameter the host sets before the end of initialisation overrides
+the set's value, those it does not set take the set's value. The start values in the model
+description are table1's (they differ from paper_literal only in Km). After initialisation the vehicle
+parameters read back the values in use, so the host can record them.
+
+Timing: ``doStep(t, h)`` integrates from t to t + h with the inputs held (zero-order hold), in
+ceil(h / max_step) equal RK4 sub-steps; the outputs are the state at t + h and the rotor speeds
+applied during the step. After initialisation the outputs are ``x0`` and the saturated inputs. The
+outputs have no direct feedthrough from the inputs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pythonfmu.default_experiment import DefaultExperiment
+
+from . import _ports
+from ._ports import INPUT, OUTPUT, PARAMETER
+
+_params = _ports.component("params")
+_plant = _ports.component("plant")
+_integrators = _ports.component("integrators")
+
+__all__ = ["UUVPlant"]
+
+STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
+STATE_DESCRIPTIONS = (
+    "Position x, inertial frame",
+    "Position y, inertial frame",
+    "Position z, inertial frame (z up: depth 3 m is z = -3)",
+    "Roll angle phi (ZXY Euler angles)",
+    "Pitch angle theta (ZXY Euler angles)",
+    "Yaw angle psi (ZXY Euler angles)",
+    "Velocity u = dx/dt, inertial frame",
+    "Velocity v = dy/dt, inertial frame",
+    "Velocity w = dz/dt, inertial frame",
+    "Body angular rate p about x_b",
+    "Body angular rate q about y_b",
+    "Body angular rate r about z_b",
+)
+VEHICLE_PORTS: dict[str, tuple[str, str]] = {
+    "m": ("kg", "Mass"),
+    "l": ("m", "Arm length from the centre of gravity to each rotor"),
+    "g": ("m/s2", "Gravitational acceleration"),
+    "Jxx": ("kg.m2", "Moment of inertia about x_b"),
+    "Jyy": ("kg.m2", "Moment of inertia about y_b"),
+    "Jzz": ("kg.m2", "Moment of inertia about z_b"),
+    "Jrw": ("kg.m2", "Moment of inertia of one rotor about its axis"),
+    "Kf": ("N.s2/rad2", "Thrust constant: rotor thrust = Kf Omega |Omega|"),
+    "Km": ("N.m.s2/rad2", "Drag-moment constant: rotor reaction moment = Km Omega |Omega|"),
+    "rho": ("kg/m3", "Water density"),
+    "V": ("m3", "Displaced volume"),
+    "x_b": ("m", "Centre of buoyancy along x_b, from the centre of gravity"),
+    "y_b": ("m", "Centre of buoyancy along y_b, from the centre of gravity"),
+    "z_b": ("m", "Centre of buoyancy along z_b, from the centre of gravity (positive: above)"),
+    "omega_max": ("rad/s", "Rotor speed limit: applied speeds are clipped to [-omega_max, omega_max]"),
+}
+
+
+class UUVPlant(_ports.PortSlave):
+    """The 6-DOF UUV plant as an FMI 2.0 co-simulation slave (see the module docstring)."""
+
+    description = "Quadrotor-like UUV plant (uuv-cosim DESIGN.md sections 1-3, 5)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        vehicle = _params.VehicleParams()
+        hydro = _params.HydroParams()
+        fields = [f.name for f in dataclasses.fields(vehicle)]
+        missing = set(fields) - set(VEHICLE_PORTS)
+        if missing:
+            raise ValueError(f"UUVPlant: no unit/description for VehicleParams fields {sorted(missing)}")
+
+        # inputs, contiguous: u = [omega1..4, Fx Fy Fz, Mx My Mz] as in components.plant.pack_input
+        self._omega = self.add_vector("omega", 4, INPUT, "rad/s", "Commanded speed of rotor {i} (saturated inside)")
+        self._force = self.add_vector("force", 3, INPUT, "N", "External force component {i}, inertial frame")
+        self._torque = self.add_vector("torque", 3, INPUT, "N.m", "External moment component {i}, body frame")
+        # outputs, contiguous: state (12) then applied rotor speeds (4)
+        state_slots = [
+            self.add_real(name, OUTPUT, unit, f"{text} (state at the end of the last step)")
+            for name, unit, text in zip(_plant.STATE_NAMES, STATE_UNITS, STATE_DESCRIPTIONS, strict=True)
+        ]
+        self._omega_applied = self.add_vector(
+            "omega_applied", 4, OUTPUT, "rad/s", "Speed of rotor {i} applied in the last step (after saturation)"
+        )
+        self._out = slice(state_slots[0], self._omega_applied.stop)
+        # parameters
+        for name in fields:
+            unit, text = VEHICLE_PORTS[name]
+            self.add_real(name, PARAMETER, unit, f"{text} (overrides parameter_set when set)", getattr(vehicle, name))
+        self.add_other("parameter_set", "String", PARAMETER,
+                       "Named vehicle parameter set, 'table1' or 'paper_literal' (Km = 8.6e-2); "
+                       "vehicle parameters set explicitly override it", "table1")
+        self.add_other("hydro", "Boolean", PARAMETER,
+                       "Hydrodynamics on: added mass, damping, current (no unit: Boolean)", hydro.enabled)
+        self._added_mass = self.add_vector(
+            "added_mass", 6, PARAMETER, ("kg",) * 3 + ("kg.m2",) * 3,
+            "Added mass (1-3) or added inertia (4-6), body axis {i} (surge sway heave roll pitch yaw)",
+            hydro.added_mass)
+        self._linear_damping = self.add_vector(
+            "linear_damping", 6, PARAMETER, ("N.s/m",) * 3 + ("N.m.s",) * 3,
+            "Linear damping coefficient, body axis {i} (surge sway heave roll pitch yaw)", hydro.linear_damping)
+        self._quadratic_damping = self.add_vector(
+            "quadratic_damping", 6, PARAMETER, ("N.s2/m2",) * 3 + ("N.m.s2",) * 3,
+            "Quadratic damping coefficient, body axis {i} (surge sway heave roll pitch yaw)", hydro.quadratic_damping)
+        self._current = self.add_vector("current", 3, PARAMETER, "m/s",
+                                        "Uniform current velocity component {i}, inertial frame", hydro.current)
+        self._x0 = self.add_vector("x0", 12, PARAMETER, STATE_UNITS,
+                                   "Initial state {i} in the order x y z phi theta psi u v w p q r", 0.0)
+        self.add_real("max_step", PARAMETER, "s", "Largest internal RK4 step", 1e-3)
+
+        for i, name in enumerate(_plant.STATE_NAMES):
+            self.depends(name, initial=(f"x0[{i + 1}]",))
+        for i in range(4):
+            self.depends(f"omega_applied[{i + 1}]", initial=(f"omega[{i + 1}]", "omega_max"))
+        self.seal_ports()
+        r = self.real_values
+        # views, taken once: no allocation or look-up per step
+        self._u_omega, self._u_force, self._u_torque = r[self._omega], r[self._force], r[self._torque]
+        self._y = r[self._out]
+        self._sim = None
+        self.params = None
+        self.hydro = None
+
+    def initialize(self) -> None:
+        names = [f.name for f in dataclasses.fields(_params.VehicleParams)]
+        overrides = {n: float(self.value(n)) for n in names if self.port[n].value_reference in self.host_set}
+        params = _params.vehicle_params(str(self.value("parameter_set")), **overrides)
+        r = self.real_values
+        hydro = _params.HydroParams(
+            enabled=bool(self.value("hydro")),
+            added_mass=tuple(r[self._added_mass]),
+            linear_damping=tuple(r[self._linear_damping]),
+            quadratic_damping=tuple(r[self._quadratic_damping]),
+            current=tuple(r[self._current]),
+        )
+        max_step = float(self.value("max_step"))
+        self._sim = _integrators.PlantSimulator(params, hydro, x0=r[self._x0].copy(), max_step=max_step)
+        self._sim.t = self.start_time
+        self.params, self.hydro = params, hydro
+        for n in names:
+            r[self.port[n].slot] = getattr(params, n)
+        self._y[0:12] = self._sim.x
+        self._y[12:16] = _plant.saturate_omega(self._u_omega, params)
+
+    def step(self, current_time: float, step_size: float) -> None:
+        sim = self._sim
+        sim.t = current_time
+        sim.step(step_size, self._u_omega, self._u_force, self._u_torque)
+        y = self._y
+        y[0:12] = sim.x
+        y[12:16] = sim.omega_applied

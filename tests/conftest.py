@@ -1,0 +1,154 @@
+"""Shared fixtures: the project's FMUs, built once per session and reused by every integration test.
+
+- ``fmu_build_dir``: where the FMUs are built; ``.pytest_cache/d/uuv-fmus`` so that a later session
+  reuses them: :mod:`fmus.build` rebuilds an FMU only when the digest of its sources changed.
+- ``fmu_path(name)``: builds (if needed) and returns the path of any registered FMU.
+- ``fmu_paths``: every registered FMU, name -> path.
+- ``open_fmu(name, instance_name=...)``: a fresh :class:`FmuInstance` (fmpy FMU2Slave, extracted
+  once per session, log messages captured), freed at the end of the test.
+
+The FMUs are built in a subprocess (``python -m fmus.build``, the Makefile's command), so the test
+process never imports an FMU's entry module from the build staging directory.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class FmuInstance:
+    """One instance of an FMU through fmpy, with value references by name and captured log messages.
+
+    ``messages`` holds (status, text) of every fmi2CallbackLogger call (status 3 = fmi2Error).
+    """
+
+    def __init__(self, path: Path, unzip_dir: Path, instance_name: str = "instance") -> None:
+        from fmpy import read_model_description
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+        self.path = path
+        self.model_description = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.model_description.modelVariables}
+        self.messages: list[tuple[int, str]] = []
+        self._logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = self._logger
+        # pythonfmu declares canNotUseMemoryManagementFunctions: no allocator needed
+        self.fmu = FMU2Slave(
+            guid=self.model_description.guid,
+            unzipDirectory=str(unzip_dir),
+            modelIdentifier=self.model_description.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        self._freed = False
+
+    def _log(self, env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+        self.messages.append((int(status), message.decode("utf-8", "replace") if message else ""))
+
+    def vrs(self, names: list[str]) -> list[int]:
+        """Value references of ``names`` (resolve once, outside any stepping loop)."""
+        return [self.vr[n] for n in names]
+
+    def initialize(
+        self,
+        start_time: float = 0.0,
+        real: dict[str, float] | None = None,
+        integer: dict[str, int] | None = None,
+        boolean: dict[str, bool] | None = None,
+        string: dict[str, str] | None = None,
+    ) -> None:
+        """setupExperiment, start values, enter and exit initialisation mode."""
+        self.fmu.setupExperiment(startTime=start_time)
+        for values, setter in ((real, self.fmu.setReal), (integer, self.fmu.setInteger),
+                               (boolean, self.fmu.setBoolean)):
+            if values:
+                setter(self.vrs(list(values)), list(values.values()))
+        if string:
+            self.fmu.setString(self.vrs(list(string)), list(string.values()))
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+    def get(self, names: list[str]) -> list[float]:
+        return list(self.fmu.getReal(self.vrs(names)))
+
+    def errors(self) -> list[str]:
+        """Texts of the log messages with status fmi2Error or worse."""
+        return [text for status, text in self.messages if status >= 3]
+
+    def free(self) -> None:
+        if not self._freed:
+            self._freed = True
+            self.fmu.freeInstance()
+
+
+@pytest.fixture(scope="session")
+def fmu_build_dir(request: pytest.FixtureRequest) -> Path:
+    return Path(request.config.cache.mkdir("uuv-fmus"))
+
+
+@pytest.fixture(scope="session")
+def fmu_path(fmu_build_dir: Path) -> Callable[[str], Path]:
+    """Factory: path of the registered FMU ``name``, built on first use (skipped if up to date)."""
+    built: dict[str, Path] = {}
+
+    def get(name: str) -> Path:
+        if name not in built:
+            result = subprocess.run(
+                [sys.executable, "-m", "fmus.build", "--out", str(fmu_build_dir), name],
+                cwd=ROOT, capture_output=True, text=True, check=False,
+            )
+            if result.returncode != 0:
+                raise RuntimeError(f"building {name} failed:\n{result.stdout}\n{result.stderr}")
+            built[name] = Path(result.stdout.strip().splitlines()[-1])
+        return built[name]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def fmu_paths(fmu_path: Callable[[str], Path]) -> dict[str, Path]:
+    """Every registered FMU, built once: name -> path."""
+    from fmus.build import REGISTRY
+
+    return {name: fmu_path(name) for name in REGISTRY}
+
+
+@pytest.fixture(scope="session")
+def fmu_unzip_dir(fmu_path: Callable[[str], Path], tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
+    """Factory: directory of the FMU ``name`` extracted once per session."""
+    from fmpy import extract
+
+    extracted: dict[str, Path] = {}
+
+    def get(name: str) -> Path:
+        if name not in extracted:
+            extracted[name] = Path(extract(str(fmu_path(name)), str(tmp_path_factory.mktemp(f"fmu-{name}"))))
+        return extracted[name]
+
+    return get
+
+
+@pytest.fixture
+def open_fmu(
+    fmu_path: Callable[[str], Path], fmu_unzip_dir: Callable[[str], Path]
+) -> Iterator[Callable[..., FmuInstance]]:
+    """Factory of FMU instances (fmpy), all freed after the test."""
+    instances: list[FmuInstance] = []
+
+    def open_(name: str, instance_name: str = "instance") -> FmuInstance:
+        instance = FmuInstance(fmu_path(name), fmu_unzip_dir(name), instance_name)
+        instances.append(instance)
+        return instance
+
+    yield open_
+    for instance in instances:
+        instance.free()
+

@@ -1,0 +1,287 @@
+"""The FMU adapter classes, instantiated directly (no FMU build): ports, model description, errors.
+
+The adapters imported from the source tree use the installed ``components`` (fmus._ports.components);
+inside a built FMU they use the bundled copy (tests/integration/test_plant_fmu.py shows that).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from xml.etree.ElementTree import Element
+
+import numpy as np
+import pytest
+from pythonfmu.enums import Fmi2Status
+
+import components
+from components.disturbance import ChannelSpec, DisturbanceGenerator
+from components.integrators import PlantSimulator
+from components.params import HydroParams, vehicle_params
+from fmus import _ports, build
+from fmus._ports import SlaveCallError
+from fmus.disturbance import Disturbance
+from fmus.plant import UUVPlant
+
+
+def _set(slave: _ports.PortSlave, **values: float | str | bool | int) -> None:
+    """Set ports by name the way the host does (through the FMI setters)."""
+    for name, value in values.items():
+        port = slave.port[name]
+        setter = {"Real": slave.set_real, "Integer": slave.set_integer,
+                  "Boolean": slave.set_boolean, "String": slave.set_string}[port.kind]
+        setter([port.value_reference], [value])
+
+
+def _get(slave: _ports.PortSlave, names: list[str]) -> np.ndarray:
+    return np.array(slave.get_real([slave.port[n].value_reference for n in names]))
+
+
+def _errors(slave: _ports.PortSlave) -> list[str]:
+    return [m.msg for m in slave.log_queue if m.status >= Fmi2Status.error]
+
+
+STATE = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
+INPUTS = [f"omega[{i}]" for i in range(1, 5)] + [f"force[{i}]" for i in range(1, 4)] + \
+         [f"torque[{i}]" for i in range(1, 4)]
+
+
+def test_adapters_use_installed_components_from_source_tree() -> None:
+    assert _ports.components() is components
+    assert _ports.component("integrators").PlantSimulator is PlantSimulator
+
+
+def test_plant_steps_like_the_simulator() -> None:
+    """Non-default parameters in every group reach the simulator; outputs are the state after each step."""
+    plant = UUVPlant(instance_name="unit")
+    x0 = np.linspace(-0.3, 0.3, 12)
+    _set(plant, m=1.3, hydro=True, max_step=2e-3, **{f"x0[{i + 1}]": v for i, v in enumerate(x0)},
+         **{"current[1]": 0.1, "added_mass[3]": 1.2})
+    plant.setup_experiment(0.0)
+    plant.exit_initialization_mode()
+    np.testing.assert_array_equal(_get(plant, STATE), x0)
+
+    params = vehicle_params("table1", m=1.3)
+    hydro = HydroParams(enabled=True, current=(0.1, 0.0, 0.0), added_mass=(0.6, 0.6, 1.2, 0.01, 0.01, 0.003))
+    sim = PlantSimulator(params, hydro, x0=x0, max_step=2e-3)
+    rng = np.random.default_rng(3)
+    vrs = [plant.port[n].value_reference for n in INPUTS]
+    for k in range(5):
+        u = np.concatenate([rng.uniform(-16, 16, 4), rng.uniform(-0.3, 0.3, 3), rng.uniform(-0.03, 0.03, 3)])
+        plant.set_real(vrs, list(u))
+        assert plant.do_step(k * 0.01, 0.01)
+        expected = sim.step(0.01, u[0:4], u[4:7], u[7:10])
+        np.testing.assert_allclose(_get(plant, STATE), expected, rtol=0, atol=1e-12)
+        # omega_applied: the commanded speeds clipped to ±omega_max = ±15 rad/s
+        np.testing.assert_array_equal(_get(plant, [f"omega_applied[{i}]" for i in range(1, 5)]),
+                                      np.clip(u[0:4], -15.0, 15.0))
+
+
+def _yaw_rate_after(parameter_set: str, **explicit: float) -> tuple[float, UUVPlant]:
+    """Yaw rate after 0.1 s with rotors 2, 4 faster than 1, 3 (pure yaw moment)."""
+    plant = UUVPlant(instance_name="unit")
+    _set(plant, parameter_set=parameter_set, **explicit)
+    plant.exit_initialization_mode()
+    plant.set_real([plant.port[n].value_reference for n in INPUTS[:4]], [4.0, 5.0, 4.0, 5.0])
+    assert plant.do_step(0.0, 0.1)
+    return float(_get(plant, ["r"])[0]), plant
+
+
+def test_parameter_set_rule() -> None:
+    """The set supplies the vehicle parameters the host did not set; explicit values override it."""
+    r_table1, plant = _yaw_rate_after("table1")
+    assert _get(plant, ["Km"])[0] == 8.6e-4
+    r_literal, plant = _yaw_rate_after("paper_literal")
+    assert _get(plant, ["Km"])[0] == 8.6e-2
+    # nu1 = nu3, nu2 = nu4 and p = q = 0: r' = Km (-nu1 + nu2 - nu3 + nu4) / Jzz is constant, so r(t) is
+    # exactly linear in Km (RK4 integrates a constant exactly)
+    nu_sum = -16.0 + 25.0 - 16.0 + 25.0
+    assert r_table1 == pytest.approx(8.6e-4 * nu_sum / 0.098 * 0.1, rel=1e-12)
+    assert r_literal / r_table1 == pytest.approx(100.0, rel=1e-12)
+    # an explicitly set Km wins over the set, even when it equals the table1 value
+    r_explicit, plant = _yaw_rate_after("paper_literal", Km=8.6e-4)
+    assert _get(plant, ["Km"])[0] == 8.6e-4
+    assert r_explicit == pytest.approx(r_table1, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [("m", -1.0), ("m", 0.0), ("V", -1e-4), ("omega_max", 0.0), ("Kf", math.nan), ("x0[4]", math.inf),
+     ("max_step", 0.0), ("quadratic_damping[2]", -5.0)],
+)
+def test_bad_plant_parameter_fails_initialisation_naming_it(name: str, value: float) -> None:
+    plant = UUVPlant(instance_name="unit")
+    _set(plant, **{name: value})
+    with pytest.raises(SlaveCallError):
+        plant.exit_initialization_mode()
+    errors = _errors(plant)
+    assert len(errors) == 1
+    assert f"'{name}'" in errors[0] or f"{name} " in errors[0], errors[0]
+    assert repr(value) in errors[0], errors[0]
+    # and the instance refuses to step afterwards, with a reason
+    assert not plant.do_step(0.0, 0.01)
+    assert "initialisation failed" in _errors(plant)[-1]
+
+
+def test_unknown_parameter_set_suggests_the_nearest() -> None:
+    plant = UUVPlant(instance_name="unit")
+    _set(plant, parameter_set="tabel1")
+    with pytest.raises(SlaveCallError, match="did you mean 'table1'"):
+        plant.exit_initialization_mode()
+
+
+def test_non_finite_input_refuses_the_step_and_keeps_the_state() -> None:
+    plant = UUVPlant(instance_name="unit")
+    _set(plant, **{"x0[3]": -2.0})
+    plant.exit_initialization_mode()
+    before = _get(plant, STATE)
+    _set(plant, **{"omega[2]": math.nan})
+    assert not plant.do_step(0.0, 0.01)
+    assert any("omega[2] = nan" in e for e in _errors(plant)), _errors(plant)
+    np.testing.assert_array_equal(_get(plant, STATE), before)
+    _set(plant, **{"omega[2]": 0.0, "torque[3]": math.inf})
+    assert not plant.do_step(0.0, 0.01)
+    assert "torque[3] = inf" in _errors(plant)[-1]
+    _set(plant, **{"torque[3]": 0.0})
+    assert plant.do_step(0.0, 0.01)
+
+
+def test_parameters_are_fixed_after_initialisation() -> None:
+    plant = UUVPlant(instance_name="unit")
+    plant.exit_initialization_mode()
+    _set(plant, m=2.0, **{"omega[1]": 3.0})
+    assert _get(plant, ["m", "omega[1]"]).tolist() == [1.12, 3.0]
+    assert any("['m']" in m.msg and m.status == Fmi2Status.warning for m in plant.log_queue)
+
+
+def test_wrong_type_of_value_reference_is_an_error() -> None:
+    plant = UUVPlant(instance_name="unit")
+    with pytest.raises(SlaveCallError, match="not a Real"):
+        plant.get_real([plant.port["hydro"].value_reference])
+    with pytest.raises(SlaveCallError, match="not a Boolean"):
+        plant.get_boolean([plant.port["m"].value_reference])
+
+
+def test_disturbance_matches_the_generator_at_the_end_of_each_step() -> None:
+    dist = Disturbance(instance_name="unit")
+    _set(dist, seed=5, noise_dt=0.02, force3_sine_amplitude=0.3, force3_sine_frequency=0.5,
+         torque1_ramp_start=0.05, torque1_ramp_duration=0.1, torque1_ramp_peak=0.04,
+         force1_step_time=0.07, force1_step_value=-1.0, force2_noise_sigma=0.2, force2_noise_tau=0.5)
+    dist.setup_experiment(0.01)
+    dist.exit_initialization_mode()
+    generator = DisturbanceGenerator(
+        {"force3": ChannelSpec(sine_amplitude=0.3, sine_frequency=0.5),
+         "torque1": ChannelSpec(ramp_start=0.05, ramp_duration=0.1, ramp_peak=0.04),
+         "force1": ChannelSpec(step_time=0.07, step_value=-1.0),
+         "force2": ChannelSpec(noise_sigma=0.2, noise_tau=0.5)},
+        seed=5, noise_dt=0.02)
+    outputs = ["force[1]", "force[2]", "force[3]", "torque[1]", "torque[2]", "torque[3]"]
+    np.testing.assert_array_equal(_get(dist, outputs), generator.evaluate(0.01))
+    for k in range(1, 30):
+        t = 0.01 * k
+        assert dist.do_step(t, 0.01)
+        np.testing.assert_array_equal(_get(dist, outputs), generator.evaluate(t + 0.01))
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [("force2_noise_tau", -1.0), ("torque3_ramp_duration", -0.5), ("torque1_sine_frequency", math.nan),
+     ("noise_dt", 0.0)],
+)
+def test_bad_disturbance_parameter_names_the_fmi_variable(name: str, value: float) -> None:
+    dist = Disturbance(instance_name="unit")
+    _set(dist, **{name: value})
+    with pytest.raises(SlaveCallError):
+        dist.exit_initialization_mode()
+    assert f"'{name}'" in _errors(dist)[0] and repr(value) in _errors(dist)[0], _errors(dist)
+
+
+def test_negative_seed_is_rejected() -> None:
+    dist = Disturbance(instance_name="unit")
+    _set(dist, seed=-3)
+    with pytest.raises(SlaveCallError, match="'seed' must be >= 0, got -3"):
+        dist.exit_initialization_mode()
+
+
+def _base_exponents(unit: str) -> dict[str, int]:
+    """Independent reading of a unit string ('N.m.s2/rad2') into SI base exponents."""
+    derived = {"N": {"kg": 1, "m": 1, "s": -2}}
+    total: dict[str, int] = {}
+    numerator, _, denominator = unit.partition("/")
+    for part, sign in ((numerator, 1), (denominator, -1)):
+        for factor in filter(None, part.split(".")):
+            match = re.fullmatch(r"([a-zA-Z]+)(\d*)", factor)
+            symbol, power = match.group(1), int(match.group(2) or 1)
+            for base, exp in derived.get(symbol, {symbol: 1}).items():
+                total[base] = total.get(base, 0) + sign * power * exp
+    return {k: v for k, v in total.items() if v != 0}
+
+
+@pytest.mark.parametrize("unit", sorted(set(_ports.UNITS) - {"1"}))
+def test_unit_table_matches_the_unit_names(unit: str) -> None:
+    assert _ports.UNITS[unit] == _base_exponents(unit)
+
+
+@pytest.mark.parametrize("cls", [UUVPlant, Disturbance])
+def test_model_description_has_units_descriptions_and_structure(cls: type[_ports.PortSlave]) -> None:
+    slave = cls(instance_name="unit")
+    root: Element = slave.to_xml()
+    tags = [child.tag for child in root]
+    # FMI 2.0 schema order
+    assert tags.index("CoSimulation") < tags.index("UnitDefinitions") < tags.index("ModelVariables") \
+        < tags.index("ModelStructure")
+    defined = {u.get("name") for u in root.find("UnitDefinitions")}
+    variables = list(root.find("ModelVariables"))
+    assert len(variables) == len(slave.ports)
+    outputs = []
+    for index, sv in enumerate(variables, start=1):
+        assert sv.get("description"), sv.get("name")
+        real = sv.find("Real")
+        if real is not None:
+            assert real.get("unit") in defined, sv.get("name")
+        if sv.get("causality") == "parameter":
+            assert sv.get("variability") == "fixed"
+        if sv.get("causality") == "output":
+            outputs.append(str(index))
+    structure = root.find("ModelStructure")
+    assert [u.get("index") for u in structure.find("Outputs")] == outputs
+    assert [u.get("index") for u in structure.find("InitialUnknowns")] == outputs
+    assert all(u.get("dependencies") == "" for u in structure.find("Outputs"))  # no direct feedthrough
+    names = [sv.get("name") for sv in variables]
+    first = structure.find("InitialUnknowns")[0]
+    depends_on = {names[int(i) - 1] for i in first.get("dependencies").split()}
+    expected = {"x0[1]"} if cls is UUVPlant else \
+        {f"force1_{f}" for f in ChannelSpec.__dataclass_fields__} | {"seed", "noise_dt"}
+    assert depends_on == expected
+
+
+def test_plant_exposes_every_vehicle_parameter_with_its_default() -> None:
+    plant = UUVPlant(instance_name="unit")
+    table1 = vehicle_params("table1")
+    for name in table1.__dataclass_fields__:
+        assert plant.value(name) == getattr(table1, name), name
+    assert plant.value("parameter_set") == "table1"
+
+
+def test_builder_bundles_the_adapter_and_components_only() -> None:
+    spec = build.REGISTRY["UUVPlant"]
+    names = [arcname for arcname, _ in build._bundle_files(spec)]
+    assert {"fmus/__init__.py", "fmus/_ports.py", "fmus/plant.py", "components/__init__.py",
+            "components/plant.py"} <= set(names)
+    assert "fmus/disturbance.py" not in names and "fmus/build.py" not in names
+    assert build.source_digest(spec) == build.source_digest(spec)
+    assert build.source_digest(spec) != build.source_digest(build.REGISTRY["Disturbance"])
+
+
+def test_builder_cli_rejects_unknown_names_with_a_suggestion(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        build.main(["UUVPlnt"])
+    assert exit_info.value.code == 2
+    assert "did you mean UUVPlant" in capsys.readouterr().err
+
+
+def test_register_rejects_clashing_names() -> None:
+    with pytest.raises(ValueError, match="clashes"):
+        build.register(build.FmuSpec("UUVPlant", "plant", "uuvcosim_other"))
+    with pytest.raises(ValueError, match="clashes"):
+        build.register(build.FmuSpec("Other", "plant", "uuvcosim_plant"))
