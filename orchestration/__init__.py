@@ -1,0 +1,47 @@
+"""Co-simulation orchestrator on fmpy: scenarios, master algorithms, results, CLI.
+
+Knows FMI (through fmpy) and nothing of the project's ``components``. Roles follow
+libcosim: :mod:`.slave` (one FMU), :mod:`.algorithm` (Jacobi / Gauss-Seidel, multi-rate),
+:mod:`.execution` (owns and runs), :mod:`.observers` (recorder, manifest),
+:mod:`.manipulators` (scheduled changes); :mod:`.scenario` and :mod:`.system` load and check.
+
+Python API::
+
+    from orchestration import load_scenario, run
+    sc = load_scenario("scenarios/s1_setpoint.toml", variant="baseline", set_values={"plant.m": 1.2})
+    result = run(sc, out_dir="results/s1")
+    result.status, result.time, result.signals["plant.x"], result.metrics
+"""
+
+from .errors import (
+                     FMUCallError,
+                     NonFiniteOutputError,
+                     ScenarioError,
+                     ScenarioWarning,
+                     SimulationFault,
+                     SimulationInterrupted,
+)
+from .execution import Execution, RunResult, run
+from .scenario import Scenario, apply_overrides, apply_variant, load_scenario, parse_scenario
+from .system import FMUInterface, System, build_system, load_interface
+
+__all__ = [
+    "Execution",
+    "FMUCallError",
+    "FMUInterface",
+    "NonFiniteOutputError",
+    "RunResult",
+    "Scenario",
+    "ScenarioError",
+    "ScenarioWarning",
+    "SimulationFault",
+    "SimulationInterrupted",
+    "System",
+    "apply_overrides",
+    "apply_variant",
+    "build_system",
+    "load_interface",
+    "load_scenario",
+    "parse_scenario",
+    "run",
+]

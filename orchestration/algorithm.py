@@ -1,0 +1,292 @@
+"""Fixed-step master algorithms on integer time: Jacobi and Gauss-Seidel, multi-rate.
+
+Time is an integer count ``k`` of base steps ``h``: ``t_k = t0 + k h`` (never ``t += h``).
+Component ``i`` steps at the base steps ``k`` with ``k mod m_i = 0``, from ``t_k`` to
+``t_k + m_i h`` (the last step of a run is shortened to end at the stop time). Between
+its steps a component is not called: its outputs are *held* (the master keeps the last
+values read) and its inputs keep the values last set (zero-order hold over its step).
+
+Values move through two float64 buffers owned by the algorithm: ``out`` (every value read
+from an FMU: connected outputs and recorded variables, one contiguous slice per FMU) and
+``inp`` (every connected input, one slice per FMU). Index arrays are computed once; per
+step and per FMU there is one ``take`` from ``out`` into its ``inp`` slice, one batched set,
+one ``doStep`` and one batched get.
+
+Semantics of one base step k (``t_k -> t_{k+1}``), for the components due at k:
+
+Jacobi
+    every due component first receives the values in ``out`` (all read at ``t_k``), then
+    all step, then all are read. A connection therefore carries the value of the previous
+    communication point: a chain ``source -> gain -> gain`` shows exactly one step of delay
+    per link.
+Gauss-Seidel
+    components run one after the other in the order of :attr:`System.order` (a topological
+    order of the direct-feedthrough graph); each receives ``out`` as it is *now*, so inputs
+    fed by a component earlier in the order carry its value at ``t_{k+1}``, just read
+    after its step. For a direct-feedthrough chain ``source -> gain -> gain`` the value of
+    the last gain recorded at ``t_{k+1}`` is computed from the source's value at
+    ``t_{k+1}``: zero delay. A component without direct feedthrough placed first (loop
+    breaking) receives the previous values, which is the explicit zero-order hold its own
+    step ``[t_k, t_{k+1}]`` needs.
+
+A slow component (``m > 1``) read after its step at ``k`` has outputs for
+``t_k + m h``; they are visible to the others from then on (at once for components after
+it in the Gauss-Seidel order, from ``k + 1`` under Jacobi) and held until its next step.
+
+Initialisation: with every FMU in initialisation mode the master reads all outputs, then
+in Gauss-Seidel order sets each FMU's inputs and reads its outputs again (so inputs at
+``t0`` are consistent through feedthrough chains); it then exits initialisation mode and
+repeats the propagation, since outputs may change on exit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from .errors import SimulationFault
+from .slave import Slave
+from .system import System, Variable
+
+__all__ = ["ALGORITHM_CLASSES", "GaussSeidel", "Jacobi", "MasterAlgorithm", "make_algorithm", "step_count"]
+
+
+def step_count(start: float, stop: float, h: float) -> int:
+    """Number of base steps ``N`` with ``t0 + N h = stop`` (rounded to the nearest integer).
+
+    Raises
+    ------
+    ValueError
+        ``(stop - start) / h`` is not an integer up to 1e-9 relative.
+    """
+    n = (stop - start) / h
+    if not h > 0 or abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
+        raise ValueError(f"(stop - start) = {stop - start:g} s is not a positive whole number of steps of {h:g} s")
+    return round(n)
+
+
+class _Node:
+    """Per-component plan: index arrays, buffer views and bound slave methods."""
+
+    __slots__ = ("get", "has_inputs", "inp", "m", "name", "reads", "set", "slave", "src", "step", "writes")
+
+    def __init__(self, name: str, slave: Slave, m: int) -> None:
+        self.name = name
+        self.slave = slave
+        self.m = m
+        self.reads: list[Variable] = []
+        self.writes: list[Variable] = []
+        self.src = np.empty(0, dtype=np.intp)
+        self.inp = np.empty(0)
+        self.has_inputs = False
+        self.get = slave.get
+        self.set = slave.set
+        self.step = slave.step
+
+
+class MasterAlgorithm:
+    """Common part of the fixed-step masters: buffer layout, initialisation, schedule.
+
+    Parameters
+    ----------
+    system : System
+        The resolved scenario.
+    slaves : mapping of str to Slave
+        One slave per component, created but not yet initialised.
+    step : float, optional
+        Base communication step h, s (default: the scenario's).
+    check_finite : bool, optional
+        Ask slaves to refuse NaN/Inf reads (default: the scenario's ``check_finite``).
+
+    Attributes
+    ----------
+    out : ndarray
+        Every value read from the FMUs (float64).
+    record_index : ndarray of intp
+        Position in :attr:`out` of each of ``system.recorded``.
+    n_steps : int
+        Number of base steps to the stop time.
+    """
+
+    name = "base"
+
+    def __init__(self, system: System, slaves: Mapping[str, Slave], *, step: float | None = None,
+                 check_finite: bool | None = None) -> None:
+        sim = system.scenario.simulation
+        self.system = system
+        self.h = float(step if step is not None else sim.step)
+        self.t0 = float(sim.start)
+        self.stop = float(sim.stop)
+        self.n_steps = step_count(self.t0, self.stop, self.h)
+        check = sim.check_finite if check_finite is None else check_finite
+        nodes = {n: _Node(n, slaves[n], inst.step_multiple) for n, inst in system.instances.items()}
+        # reads: connected outputs then recorded variables (Reals first, so that they are contiguous)
+        for c in system.connections:
+            node = nodes[c.src.component]
+            if c.src.variable not in node.reads:
+                node.reads.append(c.src.variable)
+        for r in system.recorded:
+            node = nodes[r.component]
+            if r.variable not in node.reads:
+                node.reads.append(r.variable)
+        for c in system.connections:
+            nodes[c.dst.component].writes.append(c.dst.variable)
+        for node in nodes.values():
+            node.reads.sort(key=lambda v: v.kind != "real")
+            node.writes.sort(key=lambda v: v.kind != "real")
+        n_out = sum(len(n.reads) for n in nodes.values())
+        n_in = sum(len(n.writes) for n in nodes.values())
+        self.out = np.zeros(n_out)
+        self.inp = np.zeros(n_in)
+        pos: dict[tuple[str, str], int] = {}
+        a = b = 0
+        for node in nodes.values():
+            for i, v in enumerate(node.reads):
+                pos[(node.name, v.name)] = a + i
+            out_view = self.out[a:a + len(node.reads)]
+            node.inp = self.inp[b:b + len(node.writes)]
+            a += len(node.reads)
+            b += len(node.writes)
+            node.slave.bind(node.reads, out_view, node.writes, node.inp, check)
+        src_of = {(c.dst.component, c.dst.variable.name): pos[(c.src.component, c.src.variable.name)]
+                  for c in system.connections}
+        for node in nodes.values():
+            node.src = np.asarray([src_of[(node.name, v.name)] for v in node.writes], dtype=np.intp)
+            node.has_inputs = len(node.writes) > 0
+        self.record_index = np.asarray([pos[(r.component, r.variable.name)] for r in system.recorded],
+                                       dtype=np.intp)
+        self.position = pos
+        self.nodes = [nodes[n] for n in system.order]
+        self.max_multiple = max(n.m for n in self.nodes)
+        self.uniform = self.max_multiple == 1
+        self.current: str | None = None
+
+    def time(self, k: int) -> float:
+        """``t_k = t0 + k h``, s."""
+        return self.t0 + k * self.h
+
+    def value(self, name: str) -> float:
+        """Current value of a read variable ``component.variable`` (for tests and tools)."""
+        comp, _, var = name.partition(".")
+        return float(self.out[self.position[(comp, var)]])
+
+    def _propagate(self) -> None:
+        for node in self.nodes:
+            self.current = node.name
+            node.get()
+        out = self.out
+        for node in self.nodes:
+            if node.has_inputs:
+                self.current = node.name
+                np.take(out, node.src, out=node.inp, mode="clip")
+                node.set()
+                node.get()
+
+    def initialize(self, start_values: Mapping[str, Sequence] | None = None) -> None:
+        """Initialise every slave (Gauss-Seidel order) and make the inputs at ``t0`` consistent."""
+        sim = self.system.scenario.simulation
+        try:
+            for node in self.nodes:
+                self.current = node.name
+                node.slave.initialize(self.system.instances[node.name].start_values, self.t0, sim.stop)
+            self._propagate()
+            for node in self.nodes:
+                self.current = node.name
+                node.slave.exit_initialization()
+            self._propagate()
+        except SimulationFault:
+            raise
+        except Exception as exc:
+            raise SimulationFault(f"component '{self.current}': initialisation failed: "
+                                  f"{type(exc).__name__}: {exc}", component=self.current, time=self.t0) from exc
+        self.current = None
+
+    def _due(self, k: int) -> list[_Node]:
+        return self.nodes if self.uniform else [n for n in self.nodes if k % n.m == 0]
+
+    def _h(self, node: _Node, k: int) -> float:
+        # a slow component's last step is shortened to end at the stop time
+        return min(node.m, self.n_steps - k) * self.h
+
+    def step(self, k: int) -> None:
+        """Advance every component due at base step ``k`` from ``t_k`` to its next point."""
+        raise NotImplementedError
+
+    def _wrap(self, exc: Exception, k: int) -> SimulationFault:
+        return SimulationFault(f"component '{self.current}': {type(exc).__name__}: {exc} at t={self.time(k):.9g} s",
+                               component=self.current, time=self.time(k))
+
+
+class GaussSeidel(MasterAlgorithm):
+    """Sequential master: components step in the direct-feedthrough order, each seeing fresh values."""
+
+    name = "gauss-seidel"
+
+    def step(self, k: int) -> None:
+        """One base step ``t_k -> t_{k+1}`` (see the module docstring for the exact semantics)."""
+        t = self.t0 + k * self.h
+        out = self.out
+        tail = k + self.max_multiple > self.n_steps
+        try:
+            for node in self.nodes:
+                m = node.m
+                if m != 1 and k % m:
+                    continue
+                self.current = node.name
+                if node.has_inputs:
+                    np.take(out, node.src, out=node.inp, mode="clip")
+                    node.set()
+                node.step(t, self._h(node, k) if tail else m * self.h)
+                node.get()
+        except SimulationFault:
+            raise
+        except Exception as exc:
+            raise self._wrap(exc, k) from exc
+
+
+class Jacobi(MasterAlgorithm):
+    """Parallel master: every due component receives the values of the previous point, then all step."""
+
+    name = "jacobi"
+
+    def step(self, k: int) -> None:
+        """One base step ``t_k -> t_{k+1}`` (see the module docstring for the exact semantics)."""
+        t = self.t0 + k * self.h
+        out = self.out
+        due = self._due(k)
+        tail = k + self.max_multiple > self.n_steps
+        try:
+            for node in due:
+                if node.has_inputs:
+                    self.current = node.name
+                    np.take(out, node.src, out=node.inp, mode="clip")
+                    node.set()
+            for node in due:
+                self.current = node.name
+                node.step(t, self._h(node, k) if tail else node.m * self.h)
+            for node in due:
+                self.current = node.name
+                node.get()
+        except SimulationFault:
+            raise
+        except Exception as exc:
+            raise self._wrap(exc, k) from exc
+
+
+ALGORITHM_CLASSES: dict[str, type[MasterAlgorithm]] = {"gauss-seidel": GaussSeidel, "jacobi": Jacobi}
+
+
+def make_algorithm(system: System, slaves: Mapping[str, Slave], *, algorithm: str | None = None,
+                   step: float | None = None, check_finite: bool | None = None) -> MasterAlgorithm:
+    """Create the master named ``algorithm`` (default: the scenario's) for ``system``."""
+    name = algorithm or system.scenario.simulation.algorithm
+    if name not in ALGORITHM_CLASSES:
+        raise ValueError(f"unknown algorithm '{name}' (expected one of {', '.join(ALGORITHM_CLASSES)})")
+    return ALGORITHM_CLASSES[name](system, slaves, step=step, check_finite=check_finite)
+
+
+def lcm_of_multiples(system: System) -> int:
+    """Least common multiple of the components' step multiples (the schedule's period)."""
+    return math.lcm(*[inst.step_multiple for inst in system.instances.values()])

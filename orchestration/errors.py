@@ -1,0 +1,181 @@
+"""Exceptions and warnings of the orchestrator.
+
+A small family built on the standard ones (like python-control's ``exception.py``):
+
+- :class:`ScenarioError` (``ValueError``): a scenario, a connection or an FMU interface
+  is invalid. Raised at load time, before any FMU is instantiated. Names the file, the
+  component and the variable, and suggests the nearest valid names.
+- :class:`ScenarioWarning` (``UserWarning``): a suspicious but runnable scenario (unit
+  mismatch, unconnected inputs).
+- :class:`SimulationFault` (``RuntimeError``): the run stopped before its stop time
+  (an FMU call failed, an output was not finite, the run was interrupted).
+- :class:`FMUCallError` (``SimulationFault``): an FMI call returned error, discard or
+  fatal, or raised. Names the component, the time, the FMI function and quotes the
+  FMU's own log.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable, Sequence
+
+__all__ = [
+    "FMUCallError",
+    "NonFiniteOutputError",
+    "ScenarioError",
+    "ScenarioWarning",
+    "SimulationFault",
+    "SimulationInterrupted",
+    "suggest",
+]
+
+
+def suggest(name: str, candidates: Iterable[str], n: int = 3) -> list[str]:
+    """Nearest valid names to ``name`` among ``candidates`` (difflib ratio >= 0.5).
+
+    Parameters
+    ----------
+    name : str
+        The name that was not found.
+    candidates : iterable of str
+        Valid names.
+    n : int
+        Maximum number of suggestions.
+
+    Returns
+    -------
+    list of str
+        Up to ``n`` suggestions, best first (possibly empty).
+    """
+    pool = sorted(set(candidates))
+    close = difflib.get_close_matches(name, pool, n=n, cutoff=0.5)
+    if not close:
+        # a case-insensitive prefix match catches "X" -> "x[1]" and similar
+        low = name.lower().split("[")[0]
+        close = [c for c in pool if c.lower().startswith(low)][:n] if low else []
+    return close
+
+
+class ScenarioError(ValueError):
+    """Invalid scenario, connection or FMU interface, detected before the run.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong and what was expected.
+    file : str, optional
+        Scenario (or FMU) file the error refers to.
+    component : str, optional
+        Component name.
+    variable : str, optional
+        Variable (or key) name.
+    suggestions : sequence of str, optional
+        Nearest valid names; appended to the message as "did you mean ...?".
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        file: str | None = None,
+        component: str | None = None,
+        variable: str | None = None,
+        suggestions: Sequence[str] = (),
+    ) -> None:
+        self.file = file
+        self.component = component
+        self.variable = variable
+        self.suggestions = list(suggestions)
+        self.detail = message
+        super().__init__(self._format())
+
+    def _format(self) -> str:
+        where = []
+        if self.file:
+            where.append(f"{self.file}")
+        if self.component:
+            where.append(f"component '{self.component}'")
+        if self.variable:
+            where.append(f"variable '{self.variable}'")
+        text = (": ".join([", ".join(where), self.detail])) if where else self.detail
+        if self.suggestions:
+            text += "; did you mean " + " or ".join(f"'{s}'" for s in self.suggestions) + "?"
+        return text
+
+
+class ScenarioWarning(UserWarning):
+    """A runnable but suspicious scenario (unit mismatch, unconnected inputs)."""
+
+
+class SimulationFault(RuntimeError):  # noqa: N818 (the name of the role, as in the design)
+    """The run stopped before its stop time.
+
+    Attributes
+    ----------
+    component : str or None
+        Component at fault (None when not attributable, e.g. an interrupt).
+    time : float or None
+        Simulation time of the failed call, s (the start of the failed step).
+    """
+
+    def __init__(self, message: str, *, component: str | None = None, time: float | None = None) -> None:
+        self.component = component
+        self.time = time
+        super().__init__(message)
+
+
+class FMUCallError(SimulationFault):
+    """An FMI call failed (status error/discard/fatal, or an exception).
+
+    Attributes
+    ----------
+    call : str
+        FMI function name, e.g. ``fmi2DoStep``.
+    status : int or None
+        FMI status returned (2 discard, 3 error, 4 fatal), None if it raised.
+    log : list of str
+        The FMU's own log messages (most recent last), captured by the logger callback.
+    """
+
+    def __init__(
+        self,
+        *,
+        component: str,
+        call: str,
+        time: float | None,
+        status: int | None,
+        log: Sequence[str] = (),
+        reason: str | None = None,
+    ) -> None:
+        self.call = call
+        self.status = status
+        self.log = list(log)
+        labels = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+        what = reason or (f"returned status {status} ({labels.get(status, 'illegal')})"
+                          if status is not None else "failed")
+        when = f" at t={time:.9g} s" if time is not None else ""
+        msg = f"component '{component}': {call} {what}{when}"
+        if self.log:
+            msg += "\nFMU log (most recent last):\n  " + "\n  ".join(self.log[-10:])
+        else:
+            msg += "\nFMU log: (no messages)"
+        super().__init__(msg, component=component, time=time)
+
+
+class NonFiniteOutputError(SimulationFault):
+    """An FMU returned NaN or Inf for a value the master reads."""
+
+    def __init__(self, *, component: str, call: str, time: float, variables: Sequence[str],
+                 log: Sequence[str] = ()) -> None:
+        self.call = call
+        self.variables = list(variables)
+        self.log = list(log)
+        msg = (f"component '{component}': non-finite value (NaN/Inf) of {', '.join(self.variables)} "
+               f"read by {call} after the step ending at t={time:.9g} s")
+        if self.log:
+            msg += "\nFMU log (most recent last):\n  " + "\n  ".join(self.log[-10:])
+        super().__init__(msg, component=component, time=time)
+
+
+class SimulationInterrupted(SimulationFault):
+    """The run was interrupted (SIGINT / KeyboardInterrupt)."""

@@ -1,0 +1,278 @@
+"""Execution: owns the slaves, runs the master to the stop time, writes the results.
+
+:class:`Execution` creates one slave per component, initialises them, steps the master
+algorithm ``N`` times, records every communication point, applies scheduled events and
+shows a progress bar on long runs. Whatever happens, the ``finally`` block terminates and
+frees every instance. On a fault (an FMU call returned discard/error/fatal or raised, a
+value read was NaN/Inf, SIGINT) the run stops, the rows recorded so far (every point up
+to the start of the failed step) are kept and written, and the result has
+``status = "fault"`` (or ``"interrupted"``) with the fault's message.
+
+Files written to ``out_dir`` (when given): ``signals.csv`` and ``signals.units.json``,
+``metrics.json``, ``manifest.json`` and the configured ``*.png`` plots.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time as _time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .algorithm import MasterAlgorithm, make_algorithm
+from .errors import ScenarioError, SimulationFault, SimulationInterrupted
+from .manipulators import EventSchedule
+from .metrics import compute_metric, evaluate
+from .observers import Recorder, build_manifest, write_json
+from .scenario import Scenario
+from .slave import FMUSlave, Slave
+from .system import Instance, System, build_system
+
+__all__ = ["Execution", "RunResult", "SlaveFactory", "run"]
+
+SlaveFactory = Callable[[str, Instance, Path], Slave]
+
+
+def default_slave_factory(name: str, instance: Instance, fmu: Path) -> Slave:
+    """An :class:`~orchestration.slave.FMUSlave` for the component's FMU file."""
+    return FMUSlave(name, fmu, instance.interface)
+
+
+@dataclass
+class RunResult:
+    """Outcome of a run.
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"``, ``"fault"`` or ``"interrupted"``.
+    time : ndarray
+        Recorded communication points, s.
+    signals : dict of str to ndarray
+        ``component.variable`` to its values at :attr:`time`.
+    units : dict of str to str
+    metrics : dict of str to float
+        Computed on the recorded rows (NaN if the window holds none).
+    fault : SimulationFault or None
+    steps_done : int
+        Base steps completed.
+    n_steps : int
+        Base steps planned.
+    wall_time : float
+        s, initialisation to cleanup.
+    out_dir : pathlib.Path or None
+    files : list of pathlib.Path
+        Files written.
+    manifest : dict
+    system : System
+    """
+
+    status: str
+    time: np.ndarray
+    signals: dict[str, np.ndarray]
+    units: dict[str, str]
+    metrics: dict[str, float]
+    fault: SimulationFault | None
+    steps_done: int
+    n_steps: int
+    wall_time: float
+    out_dir: Path | None
+    files: list[Path] = field(default_factory=list)
+    manifest: dict[str, Any] = field(default_factory=dict)
+    system: System | None = None
+
+    @property
+    def ok(self) -> bool:
+        """True when the run reached its stop time."""
+        return self.status == "ok"
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.signals[name]
+
+
+class Execution:
+    """Owns the slaves of a system and runs them (libcosim's ``execution``).
+
+    Parameters
+    ----------
+    system : System
+    slave_factory : callable, optional
+        ``(name, instance, fmu_path) -> Slave``; default creates :class:`FMUSlave` (tests pass fakes).
+    progress : bool or None
+        Show a tqdm progress bar: True always, False never, None when the run is predicted
+        to take more than ``progress_after`` seconds.
+    progress_after : float
+        s of predicted wall time above which the bar appears (``progress=None``).
+    """
+
+    def __init__(self, system: System, *, slave_factory: SlaveFactory | None = None, progress: bool | None = False,
+                 progress_after: float = 3.0) -> None:
+        self.system = system
+        self.factory = slave_factory or default_slave_factory
+        self.progress = progress
+        self.progress_after = progress_after
+        self.slaves: dict[str, Slave] = {}
+        self.algorithm: MasterAlgorithm | None = None
+        self._interrupted = False
+
+    def _on_sigint(self, signum: int, frame: Any) -> None:
+        self._interrupted = True
+
+    def _close_all(self) -> None:
+        for name in reversed(list(self.slaves)):
+            try:
+                self.slaves[name].close()
+            except Exception as exc:  # close() must not raise; keep cleaning up the others
+                self.system.warnings.append(f"component '{name}': close failed: {exc}")
+
+    def run(self, out_dir: str | Path | None = None) -> RunResult:
+        """Run to the stop time (or the first fault) and write the results to ``out_dir``."""
+        system = self.system
+        wall0 = _time.perf_counter()
+        fault: SimulationFault | None = None
+        status = "ok"
+        recorder: Recorder | None = None
+        steps_done = 0
+        old_handler = None
+        in_main = threading.current_thread() is threading.main_thread()
+        bar = None
+        try:
+            if in_main:
+                old_handler = signal.signal(signal.SIGINT, self._on_sigint)
+            for name, inst in system.instances.items():
+                try:
+                    self.slaves[name] = self.factory(name, inst, system.scenario.components[name].fmu)
+                except SimulationFault:
+                    raise
+                except Exception as exc:
+                    raise SimulationFault(f"component '{name}': cannot load the FMU: {type(exc).__name__}: {exc}",
+                                          component=name) from exc
+            alg = make_algorithm(system, self.slaves)
+            self.algorithm = alg
+            n = alg.n_steps
+            recorder = Recorder(system.recorded, alg.record_index, n, alg.t0, alg.h)
+            events = EventSchedule(system.events, alg.t0, alg.h)
+            alg.initialize()
+            if 0 in events.steps:
+                events.apply(0, self.slaves)
+            recorder.record(0, alg.out)
+            step, record, out = alg.step, recorder.record, alg.out
+            ev_steps = events.steps
+            t_check = _time.perf_counter()
+            for k in range(n):
+                if k and k in ev_steps:
+                    events.apply(k, self.slaves)
+                step(k)
+                record(k + 1, out)
+                steps_done = k + 1
+                if self._interrupted:
+                    raise SimulationInterrupted(f"interrupted (SIGINT) at t={alg.time(k + 1):.9g} s",
+                                                time=alg.time(k + 1))
+                if not k & 63:
+                    now = _time.perf_counter()
+                    if bar is None and self.progress is not False and k:
+                        predicted = (now - t_check) / (k + 1) * n
+                        if self.progress or predicted > self.progress_after:
+                            from tqdm import tqdm
+                            bar = tqdm(total=n, unit="step", desc=system.scenario.name, leave=False)
+                    if bar is not None:
+                        bar.update(k + 1 - bar.n)
+        except KeyboardInterrupt:
+            status = "interrupted"
+            fault = SimulationInterrupted("interrupted (KeyboardInterrupt)",
+                                          time=self.algorithm.time(steps_done) if self.algorithm else None)
+        except SimulationInterrupted as exc:
+            status, fault = "interrupted", exc
+        except SimulationFault as exc:
+            status, fault = "fault", exc
+        finally:
+            if bar is not None:
+                bar.close()
+            self._close_all()
+            if in_main and old_handler is not None:
+                signal.signal(signal.SIGINT, old_handler)
+        wall = _time.perf_counter() - wall0
+        return self._results(recorder, status, fault, steps_done, wall, out_dir)
+
+    def _results(self, recorder: Recorder | None, status: str, fault: SimulationFault | None, steps_done: int,
+                 wall: float, out_dir: str | Path | None) -> RunResult:
+        system = self.system
+        alg = self.algorithm
+        if recorder is not None:
+            t = recorder.time
+            sig = recorder.signals()
+            units = dict(recorder.units)
+        else:
+            t, sig, units = np.empty(0), {}, {}
+        metrics: dict[str, float] = {}
+        for spec, parsed in system.metrics:
+            vals = evaluate(parsed, sig, t) if t.size else np.empty(0)
+            metrics[spec.name] = compute_metric(spec.kind, vals, t, spec.window)
+        files: list[Path] = []
+        out = Path(out_dir) if out_dir is not None else None
+        n_steps = alg.n_steps if alg is not None else 0
+        h = alg.h if alg is not None else system.scenario.simulation.step
+        algorithm = alg.name if alg is not None else system.scenario.simulation.algorithm
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            if recorder is not None:
+                files += list(recorder.write_csv(out / "signals.csv"))
+            files.append(write_json(out / "metrics.json", {
+                "status": status, "complete": status == "ok",
+                "metrics": {spec.name: {"value": metrics[spec.name], "kind": spec.kind, "expr": spec.expr,
+                                        "window": list(spec.window) if spec.window else None}
+                            for spec, _ in system.metrics}}))
+            if t.size:
+                from .plots import plot_signals
+                for pl, names in system.plots:
+                    files.append(plot_signals(out / pl.file, t, sig, names, units=units, title=pl.title,
+                                              ylabel=pl.ylabel))
+        manifest = build_manifest(system, algorithm=algorithm, step=h, status=status, wall_time=wall,
+                                  steps_done=steps_done, n_steps=n_steps, fault=str(fault) if fault else None,
+                                  files=[str(f.name) for f in files] + (["manifest.json"] if out else []))
+        if out is not None:
+            files.append(write_json(out / "manifest.json", manifest))
+        return RunResult(status=status, time=t, signals=sig, units=units, metrics=metrics, fault=fault,
+                         steps_done=steps_done, n_steps=n_steps, wall_time=wall, out_dir=out, files=files,
+                         manifest=manifest, system=system)
+
+
+def run(scenario: Scenario | System, out_dir: str | Path | None = None, *,
+        interfaces: Mapping[str, Any] | None = None, slave_factory: SlaveFactory | None = None,
+        progress: bool | None = False, raise_on_fault: bool = False) -> RunResult:
+    """Run a scenario (or an already built system).
+
+    Parameters
+    ----------
+    scenario : Scenario or System
+        From :func:`orchestration.load_scenario` (built and checked here) or :func:`build_system`.
+    out_dir : str or pathlib.Path, optional
+        Folder for the CSV, metrics, manifest and plots; nothing is written when omitted.
+    interfaces : mapping, optional
+        Component interfaces (default: read from the FMU files).
+    slave_factory : callable, optional
+        See :class:`Execution`.
+    progress : bool or None
+        See :class:`Execution`.
+    raise_on_fault : bool
+        Raise the fault (after cleanup and writing) instead of returning a failed result.
+
+    Returns
+    -------
+    RunResult
+    """
+    if isinstance(scenario, System):
+        system = scenario
+    elif isinstance(scenario, Scenario):
+        system = build_system(scenario, interfaces)
+    else:
+        raise ScenarioError(f"run() expects a Scenario or a System, got {type(scenario).__name__}")
+    result = Execution(system, slave_factory=slave_factory, progress=progress).run(out_dir)
+    if raise_on_fault and result.fault is not None:
+        raise result.fault
+    return result

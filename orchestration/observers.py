@@ -1,0 +1,157 @@
+"""Observers (read-only): the recorder and the run manifest.
+
+:class:`Recorder` keeps every recorded signal in one array preallocated for the whole run
+(rows = communication points ``t_k = t0 + k h``, ``k = 0..N``; columns = signals), filled
+with one ``numpy.take`` per step; it never grows. It writes a CSV (``time`` then one
+column per signal, named ``component.variable``) with a JSON sidecar of units
+(``<name>.units.json``; ``time`` is in s, a signal whose FMU declares no unit gets ``""``).
+
+:func:`build_manifest` describes a run well enough to repeat it: the scenario (file,
+SHA-256, variant, overrides, resolved components and settings), every FMU (path, SHA-256,
+GUID, FMI version, generation tool), the Python and package versions, the seed, the
+status and the wall time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import sys
+from collections.abc import Sequence
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .system import Ref, System
+
+__all__ = ["Recorder", "build_manifest", "file_sha256", "write_json"]
+
+
+class Recorder:
+    """Preallocated recorder of signals at every base communication point.
+
+    Parameters
+    ----------
+    refs : sequence of Ref
+        Recorded signals.
+    index : ndarray of intp
+        Position of each signal in the master's ``out`` buffer.
+    n_steps : int
+        Number of base steps N (the array has N + 1 rows).
+    t0, h : float
+        Start time and base step, s.
+    """
+
+    def __init__(self, refs: Sequence[Ref], index: np.ndarray, n_steps: int, t0: float, h: float) -> None:
+        self.names = [r.name for r in refs]
+        self.units = {r.name: (r.variable.unit or "") for r in refs}
+        self.index = np.asarray(index, dtype=np.intp)
+        self.data = np.full((n_steps + 1, len(self.names)), np.nan)
+        self.t0 = t0
+        self.h = h
+        self.rows = 0
+
+    def record(self, k: int, out: np.ndarray) -> None:
+        """Store the values of the signals at ``t_k`` (row k)."""
+        np.take(out, self.index, out=self.data[k], mode="clip")
+        self.rows = k + 1
+
+    @property
+    def time(self) -> np.ndarray:
+        """Times of the recorded rows, ``t0 + k h``, s."""
+        return self.t0 + np.arange(self.rows) * self.h
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """Recorded rows of each signal (views into :attr:`data`)."""
+        return {n: self.data[:self.rows, i] for i, n in enumerate(self.names)}
+
+    def write_csv(self, path: str | Path) -> tuple[Path, Path]:
+        """Write the recorded rows as CSV plus a ``.units.json`` sidecar; returns both paths."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        table = np.column_stack([self.time, self.data[:self.rows]]) if self.rows else np.empty((0, 1 + len(self.names)))
+        header = ",".join(["time", *self.names])
+        np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.17g")
+        units = path.with_suffix(".units.json")
+        write_json(units, {"time": "s", **self.units})
+        return path, units
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 of a file (hex)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _version(pkg: str) -> str | None:
+    try:
+        return metadata.version(pkg)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, Path):
+        return str(x)
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not np.isfinite(x):
+        return None if np.isnan(x) else ("inf" if x > 0 else "-inf")
+    return x
+
+
+def write_json(path: str | Path, data: Any) -> Path:
+    """Write ``data`` as indented JSON (NaN as null)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
+    return path
+
+
+def build_manifest(system: System, *, algorithm: str, step: float, status: str, wall_time: float,
+                   steps_done: int, n_steps: int, fault: str | None = None,
+                   files: Sequence[str] = ()) -> dict[str, Any]:
+    """Describe a run: scenario, FMUs (SHA-256, GUID), versions, seed, status and wall time."""
+    sc = system.scenario
+    sim = sc.simulation
+    fmus = {}
+    for name, inst in system.instances.items():
+        spec = sc.components[name]
+        itf = inst.interface
+        fmus[name] = {
+            "path": str(spec.fmu), "sha256": file_sha256(spec.fmu) if spec.fmu.is_file() else None,
+            "guid": itf.guid, "fmi_version": itf.fmi_version, "model_name": itf.model_name,
+            "generation_tool": itf.generation_tool, "step_multiple": inst.step_multiple,
+            "start_values": {sv.variable.name: sv.value for sv in inst.start_values},
+            "replaced_from": str(spec.replaced_from) if spec.replaced_from else None,
+        }
+    return {
+        "scenario": {"name": sc.name, "file": sc.file, "sha256": sc.sha256, "variant": sc.variant,
+                     "overrides": sc.overrides, "description": sc.description},
+        "simulation": {"start": sim.start, "stop": sim.stop, "step": step, "algorithm": algorithm,
+                       "seed": sim.seed, "seed_to": sim.seed_to, "n_steps": n_steps, "steps_done": steps_done},
+        "order": system.order,
+        "delayed_connections": [str(c) for c in system.delayed],
+        "components": fmus,
+        "connections": [str(c) for c in system.connections],
+        "status": status,
+        "fault": fault,
+        "warnings": system.warnings,
+        "wall_time_s": wall_time,
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "python": sys.version,
+        "platform": platform.platform(),
+        "packages": {p: _version(p) for p in ("uuv-cosim", "fmpy", "numpy", "pythonfmu", "scipy", "matplotlib")},
+        "files": list(files),
+    }
