@@ -47,7 +47,10 @@ class FmuInstance:
             modelIdentifier=self.model_description.coSimulation.modelIdentifier,
             instanceName=instance_name,
         )
-        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        try:
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as exc:
+            raise RuntimeError(f"instantiating {path.name} as '{instance_name}' failed: {self.messages}") from exc
         self._freed = False
 
     def _log(self, env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
