@@ -151,6 +151,7 @@ class PortSlave(Fmi2Slave):
         self.initialized = False
         self.failure: str | None = None
         self._in = slice(0, 0)
+        self._inputs = self.real_values
 
     # ---------------------------------------------------------------- declaration
     def _declare(self, name: str, kind: str, causality: Fmi2Causality, unit: str | None, description: str) -> Port:
@@ -244,6 +245,7 @@ class PortSlave(Fmi2Slave):
         if inputs and inputs != list(range(inputs[0], inputs[0] + len(inputs))):
             raise ValueError(f"{type(self).__name__}: Real inputs must be declared contiguously")
         self._in = slice(inputs[0], inputs[-1] + 1) if inputs else slice(0, 0)
+        self._inputs = self.real_values[self._in]
         self._parameter_vrs = frozenset(p.value_reference for p in self.ports if p.causality == PARAMETER)
 
     # ---------------------------------------------------------------- model description
@@ -299,9 +301,8 @@ class PortSlave(Fmi2Slave):
             reason = self.failure or "not initialised"
             self.log(f"{type(self).__name__}: cannot step, {reason}", status=Fmi2Status.error)
             return False
-        inputs = self.real_values[self._in]
         # one sum is non-finite iff some input is
-        if not math.isfinite(inputs.sum()):
+        if not math.isfinite(self._inputs.sum()):
             bad = next(p for p in self.ports if p.kind == "Real" and p.causality == INPUT
                        and not math.isfinite(self.real_values[p.slot]))
             value = float(self.real_values[bad.slot])
