@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import hashlib
+import os
 import shutil
 import sys
 import tempfile
@@ -155,15 +156,19 @@ def build_fmu(name: str, out: Path | str = DEFAULT_OUT, force: bool = False) -> 
         entry = staging / f"{stem}.py"
         entry.write_text(ENTRY_TEMPLATE.format(name=spec.name, bundle=BUNDLE, prefix=prefix, module=spec.module))
         saved_path = list(sys.path)
+        # build beside the target, then rename: a concurrent reader never sees a half-written FMU
+        partial = out / f".{spec.name}.{os.getpid()}.partial.fmu"
         try:
-            built = FmuBuilder.build_FMU(entry, dest=target, project_files=[bundle, REQUIREMENTS])
+            FmuBuilder.build_FMU(entry, dest=partial, project_files=[bundle, REQUIREMENTS])
+            os.replace(partial, target)
         finally:
+            partial.unlink(missing_ok=True)
             # pythonfmu imports the entry module into this process: forget it and the aliases
             sys.path[:] = saved_path
             for module in [m for m in sys.modules if m == stem or m.startswith(prefix)]:
                 del sys.modules[module]
     stamp.write_text(digest + "\n")
-    return Path(built)
+    return target
 
 
 def build_all(names: Iterable[str] | None = None, out: Path | str = DEFAULT_OUT, force: bool = False) -> list[Path]:
