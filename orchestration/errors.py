@@ -52,7 +52,7 @@ def suggest(name: str, candidates: Iterable[str], n: int = 3) -> list[str]:
     if not close:
         # a case-insensitive prefix match catches "X" -> "x[1]" and similar
         low = name.lower().split("[")[0]
-        close = [c for c in pool if c.lower().startswith(low)][:n] if low else []
+        close = [c for c in pool if low and (c.lower().startswith(low) or low.startswith(c.lower()))][:n]
     return close
 
 
