@@ -19,10 +19,18 @@ status fmi2Error and a message naming the variable and its value, then
 - ``exit_initialization_mode`` (bad parameter) raises, so the call fails (fmi2Fatal);
 - ``do_step`` (non-finite input) returns False (fmi2Discard), the state is not advanced.
 
-The wrapper's exception path releases its references to the class, the instance and the log queue
-once more than it owns (once on the exception, again in ``fmi2FreeInstance``); a few failures in one
-process then crash the host. :func:`_raise_to_host` adds back exactly one reference to each before
-raising, so failures are safe (``tests/integration/test_fmu_validation.py`` shows both).
+Two reference-count bugs of that wrapper would crash the host within a few calls; both are
+compensated exactly, on the Python side:
+
+- its exception path releases its references to the class, the instance and the log queue once more
+  than it owns (once on the exception, again in ``fmi2FreeInstance``): :meth:`PortSlave._raise_to_host`
+  adds back one reference to each before raising;
+- ``fmi2Instantiate`` (findClass) re-executes the entry module and then releases one reference to the
+  module's globals it never took: the generated entry module (``fmus.build.ENTRY_TEMPLATE``) adds one
+  each time it is re-executed that way.
+
+``tests/integration/test_fmu_validation.py`` runs 40 instances, half of them failing, in one process
+(unmitigated, it segfaults within the first few).
 """
 
 from __future__ import annotations

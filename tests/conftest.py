@@ -4,8 +4,10 @@
   reuses them: :mod:`fmus.build` rebuilds an FMU only when the digest of its sources changed.
 - ``fmu_path(name)``: builds (if needed) and returns the path of any registered FMU.
 - ``fmu_paths``: every registered FMU, name -> path.
-- ``open_fmu(name, instance_name=...)``: a fresh :class:`FmuInstance` (fmpy FMU2Slave, extracted
-  once per session, log messages captured), freed at the end of the test.
+- ``fmu_unzip_dir(name)``: the FMU extracted once per session.
+- ``open_fmu(name, instance_name=...)``: a fresh :class:`FmuInstance` (fmpy FMU2Slave on the extracted
+  FMU, value references by name, log messages captured), freed at the end of the test;
+  ``open_fmu_module`` likewise, freed at the end of the module.
 
 The FMUs are built in a subprocess (``python -m fmus.build``, the Makefile's command), so the test
 process never imports an FMU's entry module from the build staging directory.
@@ -139,11 +141,9 @@ def fmu_unzip_dir(fmu_path: Callable[[str], Path], tmp_path_factory: pytest.Temp
     return get
 
 
-@pytest.fixture
-def open_fmu(
+def _instance_factory(
     fmu_path: Callable[[str], Path], fmu_unzip_dir: Callable[[str], Path]
 ) -> Iterator[Callable[..., FmuInstance]]:
-    """Factory of FMU instances (fmpy), all freed after the test."""
     instances: list[FmuInstance] = []
 
     def open_(name: str, instance_name: str = "instance") -> FmuInstance:
@@ -154,4 +154,16 @@ def open_fmu(
     yield open_
     for instance in instances:
         instance.free()
+
+
+@pytest.fixture
+def open_fmu(fmu_path, fmu_unzip_dir) -> Iterator[Callable[..., FmuInstance]]:
+    """Factory ``open_fmu(name, instance_name="instance")`` of FMU instances, all freed after the test."""
+    yield from _instance_factory(fmu_path, fmu_unzip_dir)
+
+
+@pytest.fixture(scope="module")
+def open_fmu_module(fmu_path, fmu_unzip_dir) -> Iterator[Callable[..., FmuInstance]]:
+    """Like ``open_fmu``, for module-scoped fixtures; the instances are freed after the module."""
+    yield from _instance_factory(fmu_path, fmu_unzip_dir)
 

@@ -92,22 +92,6 @@ def fmu_runs(open_fmu_module) -> dict[float, np.ndarray]:
     return {h: run_fmu(open_fmu_module("UUVPlant", f"plant_{h}"), h, table) for h in (0.001, 0.01, 0.05)}
 
 
-@pytest.fixture(scope="module")
-def open_fmu_module(fmu_path, fmu_unzip_dir):
-    """Module-scoped variant of ``open_fmu`` (the three runs are shared by the tests below)."""
-    from conftest import FmuInstance
-
-    instances = []
-
-    def open_(name: str, instance_name: str = "instance"):
-        instances.append(FmuInstance(fmu_path(name), fmu_unzip_dir(name), instance_name))
-        return instances[-1]
-
-    yield open_
-    for instance in instances:
-        instance.free()
-
-
 @pytest.mark.parametrize("h", [0.001, 0.01, 0.05])
 def test_fmu_reproduces_the_component(fmu_runs: dict[float, np.ndarray], h: float) -> None:
     table = recorded_inputs()
