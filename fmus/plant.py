@@ -105,7 +105,7 @@ class UUVPlant(_ports.PortSlave):
             self.add_real(name, PARAMETER, unit, f"{text} (overrides parameter_set when set)", getattr(vehicle, name))
         self.add_other("parameter_set", "String", PARAMETER,
                        "Named vehicle parameter set, 'table1' or 'paper_literal' (Km = 8.6e-2); "
-                       "vehicle parameters set explicitly override it", "table1")
+                       "vehicle parameters set explicitly override it (no unit: String)", "table1")
         self.add_other("hydro", "Boolean", PARAMETER,
                        "Hydrodynamics on: added mass, damping, current (no unit: Boolean)", hydro.enabled)
         self._added_mass = self.add_vector(
