@@ -195,3 +195,21 @@ def test_fmu_uses_its_bundled_components_not_the_hosts(fmu_unzip_dir, tmp_path: 
     assert any(name.endswith("_fmus._ports") for name in files)
     for name, file in files.items():
         assert Path(file).resolve().is_relative_to(Path(unzip).resolve() / "resources"), (name, file)
+
+
+def test_fmpy_simulate_fmu_with_start_values(fmu_path) -> None:
+    """The plain fmpy loop: parameters and (held) inputs given as start values only."""
+    from fmpy import simulate_fmu
+
+    omega = [5.0, 4.0, 5.0, 4.0]
+    start = {"x0[3]": -1.0, "parameter_set": "paper_literal", "hydro": True, "max_step": 5e-4,
+             **{f"omega[{i + 1}]": w for i, w in enumerate(omega)}}
+    result = simulate_fmu(str(fmu_path("UUVPlant")), start_values=start, stop_time=0.2, output_interval=0.02,
+                          output=STATE)
+    sim = PlantSimulator(vehicle_params("paper_literal"), HydroParams(enabled=True),
+                         x0=np.array([0, 0, -1.0] + [0.0] * 9), max_step=5e-4)
+    for _ in range(10):
+        expected = sim.step(0.02, np.array(omega))
+    assert result["time"][-1] == pytest.approx(0.2)
+    np.testing.assert_allclose([result[n][-1] for n in STATE], expected, rtol=0, atol=1e-12)
+    assert abs(expected[11]) > 1e-3  # the paper_literal Km spins it up in yaw
