@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 from xml.etree.ElementTree import Element
 
 import numpy as np
@@ -285,3 +286,50 @@ def test_register_rejects_clashing_names() -> None:
         build.register(build.FmuSpec("UUVPlant", "plant", "uuvcosim_other"))
     with pytest.raises(ValueError, match="clashes"):
         build.register(build.FmuSpec("Other", "plant", "uuvcosim_plant"))
+
+
+def test_entry_module_loads_the_bundle_under_aliases_and_compensates_findclass(tmp_path) -> None:
+    """The generated entry module, run as pythonfmu 0.7 does: imported once, then re-executed per instance.
+
+    Its first import must leave the module's globals alone; each re-execution with separate locals
+    (what the C wrapper's findClass does before releasing one reference it never took) adds exactly one.
+    """
+    import importlib.util
+    import shutil
+    import sys
+
+    spec = build.REGISTRY["UUVPlant"]
+    bundle = tmp_path / build.BUNDLE
+    for arcname, path in build._bundle_files(spec):
+        (bundle / arcname).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(path, bundle / arcname)
+    prefix = "_uuvcosim_unittest_0123456789"
+    entry = tmp_path / "uuvcosim_unittest_entry.py"
+    entry.write_text(build.ENTRY_TEMPLATE.format(name=spec.name, bundle=build.BUNDLE, prefix=prefix,
+                                                 module=spec.module))
+    try:
+        module_spec = importlib.util.spec_from_file_location("uuvcosim_unittest_entry", entry)
+        module = importlib.util.module_from_spec(module_spec)
+        before_import = sys.getrefcount(module.__dict__)
+        module_spec.loader.exec_module(module)
+        cls = module.UUVPlant
+        assert cls.__module__ == f"{prefix}_fmus.plant"
+        assert sys.modules[f"{prefix}_components"] is not components
+        assert Path(sys.modules[f"{prefix}_components.integrators"].__file__).is_relative_to(bundle)
+        assert cls(instance_name="unit")._sim is None  # the bundled adapter works
+        code = compile(entry.read_text(), str(entry), "exec")
+        counts = [sys.getrefcount(module.__dict__)]
+        for _ in range(3):
+            exec(code, module.__dict__, {})  # findClass: globals = the module's, fresh locals
+            counts.append(sys.getrefcount(module.__dict__))
+        assert np.diff(counts).tolist() == [1, 1, 1]
+        # the normal import took no extra reference (functions defined in it hold theirs)
+        assert counts[0] - before_import == sum(
+            1 for v in vars(module).values() if getattr(v, "__globals__", None) is module.__dict__)
+        # the loaded packages are cached: re-execution binds the same class, no second copy
+        local: dict = {}
+        exec(code, module.__dict__, local)
+        assert local["UUVPlant"] is cls
+    finally:
+        for name in [m for m in sys.modules if m.startswith(prefix)]:
+            del sys.modules[name]
