@@ -1,0 +1,550 @@
+"""Linear MPC of the UUV on OSQP (DESIGN.md section 4).
+
+Prediction model: the hover linearisation of :mod:`components.linearization` at the reference yaw,
+discretised with a zero-order hold at the MPC step Ts::
+
+    x_{k+1} = Ad x_k + Bu u_k + Gd dhat          (u = delta-nu, rad²/s²; Gd dhat only in mode 'model')
+
+QP, set up once per (Ts, linearisation yaw) and updated each solve (q, l, u only), warm started:
+
+    min  Σ_{k=0}^{N-1} ½|x_k - xr_k|²_Q + ½|u_k - ur_k|²_R + ½|x_N - xr_N|²_P + Σ (ρ1 s + ½ ρ2 s²)
+    s.t. x_0 = xhat,  x_{k+1} = Ad x_k + Bu u_k + c,  u_min <= u_k <= u_max,
+         |phi_k| <= tilt_limit + s_k^phi,  |theta_k| <= tilt_limit + s_k^theta,  s >= 0   (k = 1..N)
+
+with P the DARE solution of (Ad, Bu, Q, R) (so that with no active constraint the first move is the
+infinite-horizon LQR move -K (x_0 - xr_0)). Rotor limits Ω in [-omega_max, omega_max] are the box
+nu in [-omega_max², omega_max²], shifted by nu0.
+
+Decision vector layout (OSQP docs/examples/mpc.rst)::
+
+    z = [x_0, ..., x_N  (12 (N+1)) | w_0, ..., w_{N-1}  (4 N) | s_1^phi, s_1^theta, ..., s_N^theta  (2 N)]
+
+where w_k = u_k / S is the input scaled by S = omega_max² (rad²/s²), so that all decision variables
+are of order one (delta-nu is in the hundreds, the states near one): OSQP converges in far fewer
+iterations. The QP in z is the QP above with Bu -> Bu S, R -> R S², box -> box / S.
+
+Constraint rows: 12 (N+1) dynamics equalities, 4 N input boxes, then (with a tilt limit) 2 N rows
+phi/theta_k - s <= limit, 2 N rows phi/theta_k + s >= -limit, 2 N rows s >= 0.
+
+Reference preview: the reference position, velocity and acceleration at the current time are
+extrapolated over the horizon (p + v t + a t²/2, v + a t, a), or an explicit preview is passed.
+The stage targets (xr_k, ur_k) are the steady-flight point of the linear model for that acceleration:
+tilt from the horizontal rows, delta-nu from the heave and rotational rows (minus dhat in mode
+'model', so that the target is offset-free).
+
+Compensation modes: 'model' (dhat in the prediction and the targets), 'feedforward' (the paper's:
+nominal MPC, then dnu += -B_m^-1 dhat_m on the matched channels w' p' q' r'; the box is shifted so
+that the sum stays within the limits), 'none'.
+
+Failures never raise: on a non-finite input, a solver error, infeasibility, or the iteration or time
+limit, the command is the shifted last accepted plan (or hover once it runs out) and the status says so.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import time
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import control
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from .errors import InputError, ParameterError
+from .linearization import discretize, hover_linearization
+from .params import VehicleParams
+from .plant import omega_from_nu
+
+__all__ = ["MODES", "Mpc", "MpcResult", "MpcSettings", "MpcStatus", "QpData"]
+
+Vec = NDArray[np.float64]
+MODES = ("model", "feedforward", "none")
+
+
+class MpcStatus(IntEnum):
+    """Status output of the MPC (0 is a normal solve; >= 2 means the safe command was used)."""
+
+    SOLVED = 0
+    """OSQP solved to the requested tolerances."""
+    SOLVED_INACCURATE = 1
+    """OSQP solved to relaxed tolerances; the solution is used."""
+    MAX_ITER = 2
+    """Iteration limit reached: safe command."""
+    TIME_LIMIT = 3
+    """Time limit reached: safe command."""
+    INFEASIBLE = 4
+    """Primal or dual infeasible (should not happen with soft tilt limits): safe command."""
+    SOLVER_ERROR = 5
+    """OSQP raised or returned a non-finite solution: safe command."""
+    BAD_INPUT = 6
+    """A non-finite input (xhat, dhat or reference): safe command."""
+
+
+_OSQP_TO_STATUS = {
+    osqp.SolverStatus.OSQP_SOLVED: MpcStatus.SOLVED,
+    osqp.SolverStatus.OSQP_SOLVED_INACCURATE: MpcStatus.SOLVED_INACCURATE,
+    osqp.SolverStatus.OSQP_MAX_ITER_REACHED: MpcStatus.MAX_ITER,
+    osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED: MpcStatus.TIME_LIMIT,
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE: MpcStatus.INFEASIBLE,
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE: MpcStatus.INFEASIBLE,
+    osqp.SolverStatus.OSQP_DUAL_INFEASIBLE: MpcStatus.INFEASIBLE,
+    osqp.SolverStatus.OSQP_DUAL_INFEASIBLE_INACCURATE: MpcStatus.INFEASIBLE,
+}
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """Tuning of the MPC (SI units; weights act on SI state and delta-nu in rad²/s²)."""
+
+    Ts: float = 0.05
+    """MPC step, s (used by :meth:`Mpc.solve`; :meth:`Mpc.step` uses a multiple of the caller's step)."""
+    horizon: int = 30
+    """Prediction horizon N, steps."""
+    Q: tuple[float, ...] = (4.0, 4.0, 4.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 0.2, 0.2, 0.2)
+    """Diagonal state weights, DESIGN state order."""
+    R: float | tuple[float, ...] = 2e-4
+    """Input weight on delta-nu (scalar or 4 diagonal values), per (rad²/s²)²."""
+    tilt_limit: float | None = 0.35
+    """Soft limit on |phi| and |theta|, rad (None: no tilt constraint, no slacks)."""
+    slack_linear: float = 1e3
+    """Linear penalty ρ1 on the tilt slack, per rad."""
+    slack_quadratic: float = 1e4
+    """Quadratic penalty ρ2 on the tilt slack, per rad²."""
+    mode: str = "model"
+    """Disturbance compensation: 'model', 'feedforward' or 'none'."""
+    eps_abs: float = 1e-4
+    """OSQP absolute tolerance (on the scaled QP: inputs w = dnu / omega_max², states in SI)."""
+    eps_rel: float = 1e-4
+    """OSQP relative tolerance."""
+    max_iter: int = 4000
+    """OSQP iteration limit (reaching it gives MpcStatus.MAX_ITER and the safe command)."""
+    time_limit: float | None = None
+    """OSQP time limit, s (None: none; a limit makes results depend on the machine)."""
+    polishing: bool = False
+    """OSQP solution polishing."""
+    rho: float = 1.0
+    """OSQP initial ADMM step rho (adapted by OSQP during the solve); 1.0 halved the worst-case
+    iterations of the S1 transient against OSQP's default 0.1."""
+    alpha: float = 1.6
+    """OSQP relaxation parameter in (0, 2)."""
+    adaptive_rho_interval: int = 0
+    """OSQP iterations between rho updates (0: OSQP chooses from the set-up time)."""
+    yaw_tolerance: float = 0.05
+    """The QP is re-linearised (a new set-up, cached) when the reference yaw moves by this much, rad."""
+
+    def __post_init__(self) -> None:
+        owner = "MpcSettings"
+        if not (math.isfinite(self.Ts) and self.Ts > 0):
+            raise ParameterError(f"{owner}: parameter 'Ts' must be finite and > 0 (s), got {self.Ts!r}")
+        if int(self.horizon) != self.horizon or self.horizon < 1:
+            raise ParameterError(f"{owner}: parameter 'horizon' must be an integer >= 1, got {self.horizon!r}")
+        q = tuple(float(v) for v in self.Q)
+        if len(q) != 12 or any(not math.isfinite(v) or v < 0 for v in q):
+            raise ParameterError(f"{owner}: parameter 'Q' must be 12 finite values >= 0, got {self.Q!r}")
+        object.__setattr__(self, "Q", q)
+        r = np.broadcast_to(np.asarray(self.R, dtype=float), (4,))
+        if not np.all(np.isfinite(r)) or np.any(r <= 0):
+            raise ParameterError(f"{owner}: parameter 'R' must be 1 or 4 finite values > 0, got {self.R!r}")
+        object.__setattr__(self, "R", tuple(float(v) for v in r))
+        if self.tilt_limit is not None and not (math.isfinite(self.tilt_limit) and self.tilt_limit > 0):
+            raise ParameterError(f"{owner}: parameter 'tilt_limit' must be > 0 or None, got {self.tilt_limit!r}")
+        for name in ("slack_linear", "slack_quadratic", "eps_abs", "eps_rel", "yaw_tolerance", "rho"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ParameterError(f"{owner}: parameter '{name}' must be finite and > 0, got {v!r}")
+        if self.mode not in MODES:
+            near = difflib.get_close_matches(str(self.mode), MODES, n=1)
+            hint = f"; did you mean '{near[0]}'?" if near else ""
+            raise ParameterError(f"{owner}: parameter 'mode' must be one of {MODES}, got {self.mode!r}{hint}")
+        if not (0.0 < self.alpha < 2.0):
+            raise ParameterError(f"{owner}: parameter 'alpha' must be in (0, 2), got {self.alpha!r}")
+        if int(self.adaptive_rho_interval) != self.adaptive_rho_interval or self.adaptive_rho_interval < 0:
+            raise ParameterError(
+                f"{owner}: parameter 'adaptive_rho_interval' must be an integer >= 0, "
+                f"got {self.adaptive_rho_interval!r}"
+            )
+        if int(self.max_iter) != self.max_iter or self.max_iter < 1:
+            raise ParameterError(f"{owner}: parameter 'max_iter' must be an integer >= 1, got {self.max_iter!r}")
+        if self.time_limit is not None and not (math.isfinite(self.time_limit) and self.time_limit > 0):
+            raise ParameterError(f"{owner}: parameter 'time_limit' must be > 0 or None, got {self.time_limit!r}")
+
+
+@dataclass(frozen=True)
+class MpcResult:
+    """One MPC command and its diagnostics."""
+
+    omega: Vec
+    """(4,) rotor speed command, rad/s, within [-omega_max, omega_max]."""
+    nu: Vec
+    """(4,) commanded nu = Ω|Ω|, rad²/s²."""
+    status: MpcStatus
+    """Outcome of the solve (see :class:`MpcStatus`)."""
+    iterations: int
+    """OSQP iterations (0 when no solve was attempted)."""
+    solve_time: float
+    """OSQP run time (update + solve + polish), s."""
+    wall_time: float
+    """Wall time of the whole call (targets, update, solve), s."""
+    fallback: bool
+    """True when the safe command replaced the solution."""
+    plan: Vec = field(repr=False)
+    """(N, 4) planned delta-nu sequence behind the command (the shifted safe plan on fallback)."""
+
+
+@dataclass
+class QpData:
+    """The QP one structure holds: ½ z^T P z + q^T z, l <= A z <= u (scipy CSC, P full symmetric)."""
+
+    P: sp.csc_matrix
+    q: Vec
+    A: sp.csc_matrix
+    l: Vec
+    u: Vec
+
+
+class _Structure:
+    """Everything that depends on (Ts, linearisation yaw): model, terminal cost, QP and its solver."""
+
+    def __init__(self, params: VehicleParams, s: MpcSettings, Ts: float, psi0: float) -> None:
+        N = int(s.horizon)
+        self.Ts, self.psi0, self.N = Ts, psi0, N
+        model = hover_linearization(params, psi0=psi0, channels=6)
+        self.model = model
+        Ad, BB = discretize(model.A, np.hstack([model.B, model.Bd]), Ts)
+        self.Ad, self.Bu, self.Gd = Ad, BB[:, 0:4], BB[:, 4:10]
+        Q = np.diag(s.Q)
+        R = np.diag(s.R)
+        self.Qd, self.Rd = np.asarray(s.Q), np.asarray(s.R)
+        # P = Ad^T P Ad - Ad^T P Bu (R + Bu^T P Bu)^-1 Bu^T P Ad + Q
+        Pt, _, K = control.dare(Ad, self.Bu, Q, R)
+        self.P_term, self.K = np.asarray(Pt), np.asarray(K)
+
+        # target maps: tilt from the horizontal rows, delta-nu from the matched rows (w' p' q' r')
+        self.tilt_inv = np.linalg.inv(model.A[6:8, 3:5])
+        self.Bm_inv = np.linalg.inv(model.B[8:12, :])
+        self.A_m_tilt = model.A[8:12, 3:5]
+
+        nx, nu = 12, 4
+        # input scaling: u = S w
+        S = params.omega_max**2
+        self.S = S
+        self.Rs = self.Rd * S * S
+        self.nxv, self.nuv = nx * (N + 1), nu * N
+        self.ns = 2 * N if s.tilt_limit is not None else 0
+        n = self.nxv + self.nuv + self.ns
+        self.n = n
+
+        # cost: blockdiag(Q ... Q, P, R ... R, ρ2 I)
+        blocks = [sp.kron(sp.eye(N), sp.diags(s.Q)), sp.csc_matrix(self.P_term), sp.kron(sp.eye(N), sp.diags(self.Rs))]
+        if self.ns:
+            blocks.append(s.slack_quadratic * sp.eye(self.ns))
+        P = sp.block_diag(blocks, format="csc")
+
+        # dynamics: -x_0 = -xhat;  Ad x_k + (Bu S) w_k - x_{k+1} = -c
+        Ax = sp.kron(sp.eye(N + 1), -sp.eye(nx)) + sp.kron(sp.eye(N + 1, k=-1), sp.csc_matrix(Ad))
+        Bx = sp.kron(sp.vstack([sp.csc_matrix((1, N)), sp.eye(N)]), sp.csc_matrix(self.Bu * S))
+        rows = [sp.hstack([Ax, Bx, sp.csc_matrix((nx * (N + 1), self.ns))])]
+        # input boxes
+        rows.append(
+            sp.hstack([sp.csc_matrix((self.nuv, self.nxv)), sp.eye(self.nuv), sp.csc_matrix((self.nuv, self.ns))])
+        )
+        if self.ns:
+            # selector of (phi_k, theta_k), k = 1..N, out of x_0..x_N
+            sel = sp.kron(sp.hstack([sp.csc_matrix((N, 1)), sp.eye(N)]),
+                          sp.csc_matrix(([1.0, 1.0], ([0, 1], [3, 4])), shape=(2, nx)))
+            zeros_u = sp.csc_matrix((self.ns, self.nuv))
+            eye_s = sp.eye(self.ns)
+            rows.append(sp.hstack([sel, zeros_u, -eye_s]))          # angle - s <= limit
+            rows.append(sp.hstack([sel, zeros_u, eye_s]))           # angle + s >= -limit
+            rows.append(sp.hstack([sp.csc_matrix((self.ns, self.nxv)), zeros_u, eye_s]))   # s >= 0
+        A = sp.vstack(rows, format="csc")
+        self.m = A.shape[0]
+        self.n_eq = nx * (N + 1)
+
+        nu0 = params.hover_nu
+        nu_max = params.omega_max**2
+        self.u_box = (-nu_max - nu0, nu_max - nu0)
+        self.u_box_s = (self.u_box[0] / S, self.u_box[1] / S)
+        inf = np.inf
+        l = np.full(self.m, -inf)
+        u = np.full(self.m, inf)
+        l[: self.n_eq] = 0.0
+        u[: self.n_eq] = 0.0
+        i0 = self.n_eq
+        l[i0 : i0 + self.nuv], u[i0 : i0 + self.nuv] = self.u_box_s
+        if self.ns:
+            i1 = i0 + self.nuv
+            u[i1 : i1 + self.ns] = s.tilt_limit
+            l[i1 + self.ns : i1 + 2 * self.ns] = -s.tilt_limit
+            l[i1 + 2 * self.ns : i1 + 3 * self.ns] = 0.0
+        q = np.zeros(n)
+        if self.ns:
+            q[self.nxv + self.nuv :] = s.slack_linear
+        self.qp = QpData(P=P, q=q, A=A, l=l, u=u)
+
+        self.solver = osqp.OSQP()
+        settings = dict(
+            eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=int(s.max_iter), polishing=bool(s.polishing),
+            warm_starting=True, verbose=False, rho=float(s.rho), alpha=float(s.alpha),
+            adaptive_rho_interval=int(s.adaptive_rho_interval),
+        )
+        if s.time_limit is not None:
+            settings["time_limit"] = float(s.time_limit)
+        self.solver.setup(sp.triu(P, format="csc"), q, A, l, u, **settings)
+        self.perm_z, self.perm_y = self._shift_permutations()
+        # primal and dual solution of the last accepted solve, for the shifted warm start
+        self.last_z: Vec | None = None
+        self.last_y: Vec | None = None
+
+    def _shift_permutations(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Index maps new[i] = old[perm[i]] that advance a solution by one stage (the last stage repeats)."""
+        N = self.N
+
+        def blocks(start: int, count: int, size: int) -> NDArray[np.int64]:
+            k = np.minimum(np.arange(count) + 1, count - 1)
+            return (start + k[:, None] * size + np.arange(size)[None, :]).reshape(-1)
+
+        pz = [blocks(0, N + 1, 12), blocks(self.nxv, N, 4)]
+        py = [blocks(0, N + 1, 12), blocks(self.n_eq, N, 4)]
+        if self.ns:
+            pz.append(blocks(self.nxv + self.nuv, N, 2))
+            base = self.n_eq + self.nuv
+            py += [blocks(base + g * self.ns, N, 2) for g in range(3)]
+        return np.concatenate(pz), np.concatenate(py)
+
+
+class Mpc:
+    """Linear MPC on OSQP with a safe command on failure.
+
+    Parameters
+    ----------
+    params : VehicleParams
+        Nominal vehicle model (linearised at hover).
+    settings : MpcSettings, optional
+        Tuning; keyword overrides of its fields may be given instead.
+    """
+
+    def __init__(self, params: VehicleParams, settings: MpcSettings | None = None, **overrides: object) -> None:
+        if settings is None:
+            valid = list(MpcSettings.__dataclass_fields__)
+            for key in overrides:
+                if key not in valid:
+                    near = difflib.get_close_matches(key, valid, n=2)
+                    hint = f"; did you mean {', '.join(near)}?" if near else f"; valid: {', '.join(valid)}"
+                    raise ParameterError(f"Mpc: unknown parameter '{key}'{hint}")
+            settings = MpcSettings(**overrides)  # type: ignore[arg-type]
+        elif overrides:
+            raise ParameterError("Mpc: give either 'settings' or keyword overrides, not both")
+        self.params = params
+        self.settings = settings
+        self._cache: dict[tuple[float, float], _Structure] = {}
+        self._active: _Structure | None = None
+        self._plan: Vec | None = None        # last accepted plan (N x 4 delta-nu)
+        self._plan_age = 0                   # solves since that plan was made
+        self._held: MpcResult | None = None
+        self._count = 0
+        self.last_result: MpcResult | None = None
+
+    # ------------------------------------------------------------------ structure
+    def structure(self, Ts: float, psi_ref: float = 0.0) -> _Structure:
+        """The QP structure for step Ts (s) and the reference yaw quantised to ``yaw_tolerance`` (cached)."""
+        tol = self.settings.yaw_tolerance
+        psi_q = tol * round(psi_ref / tol)
+        psi_q = (psi_q + math.pi) % (2.0 * math.pi) - math.pi
+        key = (round(float(Ts), 12), psi_q)
+        st = self._cache.get(key)
+        if st is None:
+            st = _Structure(self.params, self.settings, float(Ts), psi_q)
+            self._cache[key] = st
+        return st
+
+    def qp_data(self) -> QpData:
+        """Copy of the QP of the last solve (P full symmetric; inputs scaled, u = S w), for oracle tests."""
+        if self._active is None:
+            raise InputError("Mpc: no QP yet; call solve() first")
+        d = self._active.qp
+        return QpData(P=d.P.copy(), q=d.q.copy(), A=d.A.copy(), l=d.l.copy(), u=d.u.copy())
+
+    # ------------------------------------------------------------------ targets
+    def _targets(self, st: _Structure, xhat: Vec, d: Vec, pos: Vec, vel: Vec, acc: Vec) -> tuple[Vec, Vec]:
+        """Stage targets xr (N+1, 12) and ur (N, 4) from the preview (N+1, 4) and the disturbance used (6,)."""
+        N = st.N
+        xr = np.zeros((N + 1, 12))
+        xr[:, 0:3] = pos[:, 0:3]
+        xr[:, 5] = pos[:, 3]
+        xr[:, 6:9] = vel[:, 0:3]
+        # r ≈ psi' at hover
+        xr[:, 11] = vel[:, 3]
+        # g_app [[sψ0, cψ0], [-cψ0, sψ0]] [phi; theta] = a_xy - d_uv
+        tilt = (acc[:, 0:2] - d[0:2]) @ st.tilt_inv.T
+        xr[:, 3:5] = tilt
+        # B_m ur = [a_z, 0, 0, psi''] - A_m,tilt [phi; theta] - d_m   (rows w' p' q' r')
+        rhs = np.zeros((N + 1, 4))
+        rhs[:, 0] = acc[:, 2]
+        rhs[:, 3] = acc[:, 3]
+        rhs -= tilt @ st.A_m_tilt.T + d[2:6]
+        ur = rhs[:N] @ st.Bm_inv.T
+        return xr, ur
+
+    def _preview(self, Ts: float, N: int, ref_pos: Vec, ref_vel: Vec, ref_acc: Vec,
+                 preview: tuple[Vec, Vec, Vec] | None) -> tuple[Vec, Vec, Vec]:
+        if preview is not None:
+            pos, vel, acc = (np.asarray(a, dtype=float) for a in preview)
+            for name, a in (("pos", pos), ("vel", vel), ("acc", acc)):
+                if a.shape != (N + 1, 4):
+                    raise InputError(f"Mpc: preview '{name}' must have shape ({N + 1}, 4), got {a.shape}")
+            return pos, vel, acc
+        tk = (np.arange(N + 1) * Ts)[:, None]
+        # p(t_k) = p + v t_k + a t_k²/2;  v(t_k) = v + a t_k;  a(t_k) = a
+        pos = ref_pos + ref_vel * tk + 0.5 * ref_acc * tk * tk
+        vel = ref_vel + ref_acc * tk
+        acc = np.broadcast_to(ref_acc, (N + 1, 4)).copy()
+        return pos, vel, acc
+
+    # ------------------------------------------------------------------ solve
+    def solve(
+        self,
+        xhat: Vec,
+        dhat: Vec,
+        ref_pos: Vec,
+        ref_vel: Vec,
+        ref_acc: Vec,
+        *,
+        Ts: float | None = None,
+        preview: tuple[Vec, Vec, Vec] | None = None,
+    ) -> MpcResult:
+        """Solve the MPC once; never raises on numerical failure (see :class:`MpcStatus`).
+
+        Parameters
+        ----------
+        xhat : (12,) state estimate, DESIGN state order.
+        dhat : (6,) lumped disturbance accelerations on u' v' w' p' q' r' (m/s², rad/s²).
+        ref_pos, ref_vel, ref_acc : (4,) reference (x, y, z, psi) and its derivatives at the current time.
+        Ts : float, optional
+            MPC step, s (default ``settings.Ts``); the QP is cached per value.
+        preview : (pos, vel, acc), each (N+1, 4), optional
+            Explicit reference over the horizon at t + k Ts, k = 0..N (replaces the extrapolation).
+        """
+        t_start = time.perf_counter()
+        s = self.settings
+        Ts = s.Ts if Ts is None else float(Ts)
+        arrays = []
+        for name, a, n in (("xhat", xhat, 12), ("dhat", dhat, 6), ("ref_pos", ref_pos, 4), ("ref_vel", ref_vel, 4),
+                           ("ref_acc", ref_acc, 4)):
+            arr = np.asarray(a, dtype=float).reshape(-1)
+            if arr.shape != (n,):
+                raise InputError(f"Mpc: input '{name}' must have {n} values, got shape {np.shape(a)}")
+            arrays.append(arr)
+        xhat, dhat, ref_pos, ref_vel, ref_acc = arrays
+        finite = all(np.all(np.isfinite(a)) for a in arrays)
+        if preview is not None:
+            finite = finite and all(np.all(np.isfinite(np.asarray(a, dtype=float))) for a in preview)
+        if not finite:
+            return self._fallback(MpcStatus.BAD_INPUT, 0, 0.0, t_start)
+
+        st = self.structure(Ts, float(ref_pos[3]) if preview is None else float(np.asarray(preview[0])[0, 3]))
+        self._active = st
+        pos, vel, acc = self._preview(Ts, st.N, ref_pos, ref_vel, ref_acc, preview)
+        x0 = xhat.copy()
+        # bring the yaw estimate within pi of the reference yaw
+        x0[5] = pos[0, 3] + math.remainder(x0[5] - pos[0, 3], 2.0 * math.pi)
+        d_model = dhat if s.mode == "model" else np.zeros(6)
+        xr, ur = self._targets(st, x0, d_model, pos, vel, acc)
+        ff = np.zeros(4)
+        if s.mode == "feedforward":
+            # dnu_ff = -B_m^-1 dhat_m  (matched channels w' p' q' r')
+            ff = -st.Bm_inv @ dhat[2:6]
+
+        qp = st.qp
+        N = st.N
+        q = qp.q
+        # q = [-Q xr_0 .. -Q xr_{N-1}, -P xr_N, -(R S²) (ur_0 / S) .. , ρ1]
+        q[0 : 12 * N] = -(xr[:N] * st.Qd).reshape(-1)
+        q[12 * N : st.nxv] = -st.P_term @ xr[N]
+        q[st.nxv : st.nxv + st.nuv] = -(ur * (st.Rd * st.S)).reshape(-1)
+        l, u = qp.l, qp.u
+        c = st.Gd @ d_model
+        # -x_0 = -xhat;  Ad x_k + Bu u_k - x_{k+1} = -c
+        l[0:12] = -x0
+        l[12 : st.n_eq] = np.tile(-c, N)
+        u[0 : st.n_eq] = l[0 : st.n_eq]
+        i0 = st.n_eq
+        l[i0 : i0 + st.nuv] = np.tile((st.u_box[0] - ff) / st.S, N)
+        u[i0 : i0 + st.nuv] = np.tile((st.u_box[1] - ff) / st.S, N)
+
+        try:
+            st.solver.update(q=q, l=l, u=u)
+            if st.last_z is not None:
+                # warm start from the last solution advanced by one stage (the solves are Ts apart)
+                st.solver.warm_start(x=st.last_z[st.perm_z], y=st.last_y[st.perm_y])
+            res = st.solver.solve(raise_error=False)
+        except Exception:  # the co-simulation must survive any solver error
+            return self._fallback(MpcStatus.SOLVER_ERROR, 0, 0.0, t_start)
+        info = res.info
+        status = _OSQP_TO_STATUS.get(info.status_val, MpcStatus.SOLVER_ERROR)
+        iters, run_time = int(info.iter), float(info.run_time)
+        if status > MpcStatus.SOLVED_INACCURATE or res.x is None or not np.all(np.isfinite(res.x)):
+            if status <= MpcStatus.SOLVED_INACCURATE:
+                status = MpcStatus.SOLVER_ERROR
+            return self._fallback(status, iters, run_time, t_start)
+        st.last_z, st.last_y = np.array(res.x), np.array(res.y)
+        # u = S w (+ feedforward)
+        plan = st.S * np.asarray(res.x[st.nxv : st.nxv + st.nuv]).reshape(N, 4) + ff
+        self._plan, self._plan_age = plan, 0
+        return self._command(plan[0], plan, status, iters, run_time, False, t_start)
+
+    def _command(self, dnu: Vec, plan: Vec, status: MpcStatus, iters: int, run_time: float, fallback: bool,
+                 t_start: float) -> MpcResult:
+        nu_max = self.params.omega_max**2
+        # nu = nu0 + dnu, clipped to the rotor box
+        nu = np.clip(self.params.hover_nu + dnu, -nu_max, nu_max)
+        result = MpcResult(
+            omega=omega_from_nu(nu), nu=nu, status=status, iterations=iters, solve_time=run_time,
+            wall_time=time.perf_counter() - t_start, fallback=fallback, plan=plan,
+        )
+        self.last_result = result
+        return result
+
+    def _fallback(self, status: MpcStatus, iters: int, run_time: float, t_start: float) -> MpcResult:
+        """Safe command: the last accepted plan shifted by the solves since, or hover once it runs out."""
+        self._plan_age += 1
+        if self._plan is not None and self._plan_age < self._plan.shape[0]:
+            shifted = np.vstack([self._plan[self._plan_age :], np.zeros((self._plan_age, 4))])
+        else:
+            shifted = np.zeros((self.settings.horizon, 4))
+        return self._command(shifted[0], shifted, status, iters, run_time, True, t_start)
+
+    # ------------------------------------------------------------------ multi-rate
+    def step(
+        self,
+        h: float,
+        xhat: Vec,
+        dhat: Vec,
+        ref_pos: Vec,
+        ref_vel: Vec,
+        ref_acc: Vec,
+        multiple: int | None = None,
+    ) -> MpcResult:
+        """Called every master step of length h (s): solves every ``multiple`` calls and holds in between.
+
+        ``multiple`` defaults to max(1, round(settings.Ts / h)); the MPC step is then multiple·h, so the
+        QP follows the step the master actually uses (cached per value).
+        """
+        if not (math.isfinite(h) and h > 0):
+            raise InputError(f"Mpc: step 'h' must be finite and > 0 (s), got {h!r}")
+        mult = max(1, round(self.settings.Ts / h)) if multiple is None else int(multiple)
+        if mult < 1:
+            raise InputError(f"Mpc: 'multiple' must be >= 1, got {multiple!r}")
+        if self._held is None or self._count % mult == 0:
+            self._held = self.solve(xhat, dhat, ref_pos, ref_vel, ref_acc, Ts=mult * h)
+        self._count += 1
+        return self._held
+
+    def reset(self) -> None:
+        """Forget the held command, the plan and the step counter (the QP caches stay)."""
+        self._plan, self._plan_age, self._held, self._count = None, 0, None, 0
+        self.last_result = None

@@ -1,0 +1,287 @@
+"""MPC on OSQP: the same QP solved another way (KKT, Clarabel), LQR first move, modes, safe command."""
+
+from __future__ import annotations
+
+import clarabel
+import control
+import numpy as np
+import pytest
+import scipy.linalg
+import scipy.sparse as sp
+
+from components.errors import InputError, ParameterError
+from components.linearization import hover_linearization
+from components.mpc import Mpc, MpcSettings, MpcStatus
+from components.params import vehicle_params
+
+PARAMS = vehicle_params("table1")
+EPS = 1e-9
+ZERO4 = np.zeros(4)
+
+
+def _tight(**kw) -> Mpc:
+    return Mpc(PARAMS, eps_abs=EPS, eps_rel=EPS, polishing=True, max_iter=200_000, **kw)
+
+
+def _zoh(psi0: float, Ts: float):
+    """Independent ZOH of the hover model (scipy expm of the augmented matrix)."""
+    model = hover_linearization(PARAMS, psi0=psi0, channels=6)
+    B = np.hstack([model.B, model.Bd])
+    M = np.zeros((22, 22))
+    M[:12, :12], M[:12, 12:] = model.A, B
+    E = scipy.linalg.expm(M * Ts)
+    return E[:12, :12], E[:12, 12:16], E[:12, 16:22], model
+
+
+def _active_set(qp, y, n_eq):
+    """Rows OSQP holds at a bound: the equalities and the rows with a nonzero multiplier (polished)."""
+    act = y != 0.0
+    act[:n_eq] = True
+    # the bound a row is held at: upper for y > 0, lower for y < 0 (equalities: l = u)
+    b = np.where(y > 0, qp.u, qp.l)
+    return act, b
+
+
+def _kkt(qp, act, b):
+    """Exact solution of min ½z'Pz + q'z s.t. A_act z = b_act (KKT system), its multipliers and ||K^-1||_2."""
+    P = qp.P.toarray()
+    A = qp.A.toarray()[act]
+    n, m = P.shape[0], A.shape[0]
+    K = np.block([[P, A.T], [A, np.zeros((m, m))]])
+    sol = np.linalg.solve(K, np.concatenate([-qp.q, b[act]]))
+    kinv = 1.0 / np.linalg.svd(K, compute_uv=False).min()
+    return sol[:n], sol[n:], kinv
+
+
+def _residual(qp, z, y, act, b):
+    """KKT residual of (z, y) for the active set: [P z + q + A_act' y_act; A_act z - b_act] (2-norm).
+
+    Since K [z; y_act] - rhs = r exactly, ||z - z_kkt||_2 <= ||K^-1||_2 ||r||_2: a rigorous error bound.
+    """
+    A = qp.A[act]
+    r = np.concatenate([qp.P @ z + qp.q + A.T @ y[act], A @ z - b[act]])
+    return float(np.linalg.norm(r))
+
+
+def _eps_bound(qp, z, eps):
+    """What OSQP's termination test allows for ||r||_2: sqrt(n + m) eps (1 + scale) with eps_abs = eps_rel = eps."""
+    scale = max(np.abs(qp.q).max(), np.abs(z).max(), np.abs(qp.P @ z).max())
+    return np.sqrt(qp.P.shape[0] + qp.A.shape[0]) * eps * (1.0 + scale)
+
+
+def _check_against_kkt(mpc, st):
+    """OSQP's (z, y) against the exact KKT solution of its active set; returns (z, z_kkt, act, b, kinv, tol)."""
+    qp = mpc.qp_data()
+    z, y = st.last_z, st.last_y
+    act, b = _active_set(qp, y, st.n_eq)
+    z_kkt, y_kkt, kinv = _kkt(qp, act, b)
+    # the KKT point is the optimum: inactive rows feasible, multiplier signs those of the bounds held
+    Az = qp.A @ z_kkt
+    assert np.all(Az >= qp.l - 1e-9) and np.all(Az <= qp.u + 1e-9)
+    ineq = act.copy()
+    ineq[: st.n_eq] = False
+    assert np.all(np.sign(y_kkt[ineq[act]]) == np.sign(y[ineq]))
+    res = _residual(qp, z, y, act, b)
+    # OSQP stopped within its tolerance, and the error follows from the residual
+    assert res <= _eps_bound(qp, z, EPS)
+    tol = kinv * res
+    assert np.abs(z - z_kkt).max() <= tol
+    return z, z_kkt, act, b, kinv, tol
+
+
+def _small_state(seed):
+    rng = np.random.default_rng(seed)
+    x0 = np.zeros(12)
+    x0[0:3] = rng.normal(scale=0.02, size=3)
+    x0[3:6] = rng.normal(scale=0.01, size=3)
+    x0[6:12] = rng.normal(scale=0.01, size=6)
+    return x0
+
+
+@pytest.mark.parametrize("seed", (0, 1))
+def test_unconstrained_solution_equals_the_kkt_solution(seed):
+    mpc = _tight(horizon=10)
+    x0 = _small_state(seed)
+    res = mpc.solve(x0, np.zeros(6), ZERO4, ZERO4, ZERO4)
+    assert res.status == MpcStatus.SOLVED
+    st = mpc.structure(0.05, 0.0)
+    _, _, act, _, _, tol = _check_against_kkt(mpc, st)
+    # no input box and no tilt row active; only the slacks sit on their bound s >= 0
+    box_and_tilt = slice(st.n_eq, st.n_eq + st.nuv + 2 * st.ns)
+    assert not act[box_and_tilt].any()
+    assert act[st.n_eq + st.nuv + 2 * st.ns :].all()
+    assert tol < 1e-6
+
+
+def _clarabel(qp):
+    """Solve the same QP with Clarabel (interior point); returns x and the multipliers in OSQP's convention."""
+    eq = qp.l == qp.u
+    fu = (~eq) & np.isfinite(qp.u)
+    fl = (~eq) & np.isfinite(qp.l)
+    # l <= A z <= u  ->  A_eq z + s = u_eq (s = 0);  A z + s = u, -A z + s = -l  (s >= 0)
+    A = sp.vstack([qp.A[eq], qp.A[fu], -qp.A[fl]], format="csc")
+    b = np.concatenate([qp.u[eq], qp.u[fu], -qp.l[fl]])
+    cones = [clarabel.ZeroConeT(int(eq.sum())), clarabel.NonnegativeConeT(int(fu.sum() + fl.sum()))]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    # interior point: tight tolerances are cheap (a few more iterations)
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = settings.tol_ktratio = 1e-12
+    sol = clarabel.DefaultSolver(sp.triu(qp.P, format="csc"), qp.q, A, b, cones, settings).solve()
+    assert str(sol.status) == "Solved"
+    # P x + q + A_cl' z = 0  ->  OSQP's y: y_eq = z_eq, y = z_u on upper rows, y = -z_l on lower rows
+    zc = np.array(sol.z)
+    y = np.zeros(qp.A.shape[0])
+    ne, nu_ = int(eq.sum()), int(fu.sum())
+    y[eq] = zc[:ne]
+    y[fu] += zc[ne : ne + nu_]
+    y[fl] -= zc[ne + nu_ :]
+    return np.array(sol.x), y
+
+
+def test_constrained_solution_equals_a_second_qp_solver_and_bounds_hold():
+    mpc = _tight(horizon=10)
+    x0 = np.zeros(12)
+    x0[0:3] = [1.5, -2.0, 3.0]
+    x0[3], x0[8] = 0.2, -0.5
+    res = mpc.solve(x0, np.zeros(6), ZERO4, ZERO4, ZERO4)
+    assert res.status == MpcStatus.SOLVED
+    st = mpc.structure(0.05, 0.0)
+    z, z_kkt, act, b, kinv, tol = _check_against_kkt(mpc, st)
+    # the test means something only if input boxes and tilt limits are active
+    assert act[st.n_eq : st.n_eq + st.nuv].sum() >= 2
+    assert act[st.n_eq + st.nuv : st.n_eq + st.nuv + 2 * st.ns].sum() >= 1
+    qp = mpc.qp_data()
+    z_cl, y_cl = _clarabel(qp)
+    # Clarabel's error bound from its residual on the same active set (its inactive multipliers are ~0)
+    res_cl = _residual(qp, z_cl, y_cl, act, b)
+    assert res_cl <= _eps_bound(qp, z_cl, EPS)
+    tol_cl = kinv * res_cl
+    assert np.abs(z_cl - z_kkt).max() <= tol_cl
+    assert np.abs(z - z_cl).max() <= tol + tol_cl
+    # not vacuous: the variables are of order 1
+    assert tol + tol_cl < 1e-4
+    # bounds hold (to the OSQP tolerance) and the command is within the rotor limits
+    Az = qp.A @ z
+    assert np.all(Az >= qp.l - 1e-6) and np.all(Az <= qp.u + 1e-6)
+    assert np.all(np.abs(res.omega) <= PARAMS.omega_max)
+    nu_plan = PARAMS.hover_nu + res.plan
+    assert np.all(np.abs(nu_plan) <= PARAMS.omega_max**2 * (1 + 1e-6))
+
+
+@pytest.mark.parametrize("psi0", (0.0, 0.9))
+def test_first_move_equals_lqr_with_the_dare_terminal_cost(psi0):
+    mpc = _tight(horizon=30)
+    x0 = _small_state(5)
+    x0[5] += psi0
+    ref = np.array([0.0, 0.0, 0.0, psi0])
+    res = mpc.solve(x0, np.zeros(6), ref, ZERO4, ZERO4)
+    assert res.status == MpcStatus.SOLVED
+    Ad, Bu, _, _ = _zoh(psi0, 0.05)
+    Q, R = np.diag(mpc.settings.Q), np.diag(mpc.settings.R)
+    K, S, _ = control.dlqr(Ad, Bu, Q, R)
+    # one Riccati step from the terminal cost P returns P (the finite-horizon LQR is stationary)
+    P = mpc.structure(0.05, psi0).P_term
+    riccati = Q + Ad.T @ P @ Ad - Ad.T @ P @ Bu @ np.linalg.solve(R + Bu.T @ P @ Bu, Bu.T @ P @ Ad)
+    np.testing.assert_allclose(riccati, P, rtol=1e-8, atol=1e-8 * np.abs(P).max())
+    np.testing.assert_allclose(P, S, rtol=1e-8, atol=1e-8 * np.abs(S).max())
+    dx = x0 - np.concatenate([ref[0:3], [0, 0, psi0], np.zeros(6)])
+    # the whole plan is u_k = -K x_k on x_{k+1} = (Ad - Bu K) x_k
+    u_lqr = []
+    x = dx.copy()
+    for _ in range(5):
+        u_lqr.append(-K @ x)
+        x = (Ad - Bu @ K) @ x
+    st = mpc.structure(0.05, psi0)
+    _, _, act, _, _, tol_z = _check_against_kkt(mpc, st)
+    assert not act[st.n_eq : st.n_eq + st.nuv + 2 * st.ns].any()
+    # tolerance of the scaled inputs w times the scale S (u = S w), plus the DARE's own accuracy
+    tol = st.S * tol_z + 1e-9 * np.abs(u_lqr[0]).max()
+    np.testing.assert_allclose(res.plan[0:5], np.array(u_lqr), atol=tol, rtol=0)
+    assert np.abs(u_lqr[0]).max() > 1.0
+
+
+def test_model_mode_holds_the_offset_free_target():
+    """At the steady-flight target with a constant dhat the first move keeps the linear model in place."""
+    d = np.array([0.05, -0.04, 0.3, 0.2, -0.1, 0.15])
+    Ad, Bu, Gd, model = _zoh(0.0, 0.05)
+    # target: tilt from the horizontal rows, delta-nu from the matched rows (computed here independently)
+    tilt = np.linalg.solve(model.A[6:8, 3:5], -d[0:2])
+    x0 = np.zeros(12)
+    x0[0:3] = [1.0, 2.0, -3.0]
+    x0[3:5] = tilt
+    u_ss = np.linalg.solve(model.B[8:12], -model.A[8:12, 3:5] @ tilt - d[2:6])
+    mpc = _tight(horizon=20)
+    res = mpc.solve(x0, d, np.array([1.0, 2.0, -3.0, 0.0]), ZERO4, ZERO4)
+    assert res.status == MpcStatus.SOLVED
+    np.testing.assert_allclose(res.plan[0], u_ss, atol=1e-5 * np.abs(u_ss).max())
+    # and the independent discrete model stays put
+    np.testing.assert_allclose(Ad @ x0 + Bu @ res.plan[0] + Gd @ d, x0, atol=1e-7)
+
+
+def test_feedforward_and_none_modes():
+    d = np.array([0.0, 0.0, 0.3, 0.2, -0.1, 0.15])
+    model = hover_linearization(PARAMS, channels=6)
+    expected = -np.linalg.solve(model.B[8:12], d[2:6])
+    x0 = np.zeros(12)
+    ff = _tight(horizon=10, mode="feedforward").solve(x0, d, ZERO4, ZERO4, ZERO4)
+    np.testing.assert_allclose(ff.nu - PARAMS.hover_nu, expected, atol=1e-6 * np.abs(expected).max())
+    none = _tight(horizon=10, mode="none").solve(x0, d, ZERO4, ZERO4, ZERO4)
+    np.testing.assert_allclose(none.nu, PARAMS.hover_nu, atol=1e-6)
+    np.testing.assert_allclose(none.omega, PARAMS.hover_omega, atol=1e-6)
+
+
+def test_safe_command_and_status_on_failure():
+    mpc = Mpc(PARAMS, horizon=10)
+    x0 = _small_state(2)
+    good = mpc.solve(x0, np.zeros(6), ZERO4, ZERO4, ZERO4)
+    assert good.status == MpcStatus.SOLVED and not good.fallback
+    bad = mpc.solve(x0 * np.nan, np.zeros(6), ZERO4, ZERO4, ZERO4)
+    assert bad.status == MpcStatus.BAD_INPUT and bad.fallback
+    # the shifted last plan
+    np.testing.assert_allclose(bad.nu - PARAMS.hover_nu, good.plan[1], atol=1e-9)
+    # iteration limit: no plan yet -> hover
+    limited = Mpc(PARAMS, horizon=10, max_iter=1)
+    x_far = np.zeros(12)
+    x_far[0:3] = [1.0, 2.0, -3.0]
+    res = limited.solve(x_far, np.zeros(6), ZERO4, ZERO4, ZERO4)
+    assert res.status == MpcStatus.MAX_ITER and res.fallback and res.iterations == 1
+    np.testing.assert_allclose(res.omega, PARAMS.hover_omega, atol=1e-12)
+    timed = Mpc(PARAMS, horizon=30, time_limit=1e-7)
+    res = timed.solve(x_far, np.zeros(6), ZERO4, ZERO4, ZERO4)
+    assert res.status == MpcStatus.TIME_LIMIT and res.fallback
+
+
+def test_step_holds_between_solves_and_follows_the_master_step():
+    mpc = Mpc(PARAMS, horizon=10)
+    x0 = _small_state(4)
+    outs = [mpc.step(0.01, x0, np.zeros(6), ZERO4, ZERO4, ZERO4) for _ in range(11)]
+    assert outs[0] is outs[4] and outs[5] is not outs[4] and outs[5] is outs[9] and outs[10] is not outs[9]
+    assert (0.05, 0.0) in mpc._cache
+    mpc.reset()
+    mpc.step(0.02, x0, np.zeros(6), ZERO4, ZERO4, ZERO4, multiple=3)
+    assert (0.06, 0.0) in mpc._cache
+    st = mpc.structure(0.06, 0.0)
+    Ad, _, _, _ = _zoh(0.0, 0.06)
+    np.testing.assert_allclose(st.Ad, Ad, atol=1e-12)
+
+
+def test_yaw_wrap_and_linearisation_yaw():
+    mpc = _tight(horizon=10)
+    x0 = _small_state(6)
+    x0[5] = 1.0
+    ref = np.array([0.0, 0.0, 0.0, 1.0])
+    a = mpc.solve(x0, np.zeros(6), ref, ZERO4, ZERO4)
+    x1 = x0.copy()
+    x1[5] += 2 * np.pi
+    b = mpc.solve(x1, np.zeros(6), ref, ZERO4, ZERO4)
+    np.testing.assert_allclose(a.nu, b.nu, atol=1e-6)
+    assert mpc._active.psi0 == pytest.approx(1.0)
+
+
+def test_bad_settings_and_inputs_are_named():
+    with pytest.raises(ParameterError, match="did you mean 'model'"):
+        MpcSettings(mode="modle")
+    with pytest.raises(ParameterError, match="did you mean horizon"):
+        Mpc(PARAMS, horizn=10)
+    with pytest.raises(InputError, match="'dhat'"):
+        Mpc(PARAMS, horizon=5).solve(np.zeros(12), np.zeros(4), ZERO4, ZERO4, ZERO4)
