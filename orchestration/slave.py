@@ -25,6 +25,7 @@ The module keeps a registry of instances that are instantiated and not yet freed
 from __future__ import annotations
 
 import ctypes
+import math
 import shutil
 import weakref
 from collections import deque
@@ -41,7 +42,62 @@ from .system import FMUInterface, StartValue, Variable
 __all__ = ["FMUSlave", "Slave", "live_instances"]
 
 _LIVE: weakref.WeakSet = weakref.WeakSet()
+_isfinite = math.isfinite
 _LABELS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+
+
+# Log messages reach Python through fmpy's native proxy (it formats the variadic arguments). The
+# proxy keeps ONE Python logger in a C global, so every instance shares one callbacks struct per
+# FMI version and its logger dispatches on the instance name (a component name).
+_LOGGERS: dict[str, weakref.WeakSet] = {}
+_SHARED: dict[str, Any] = {}
+
+
+def _dispatch(instance_name: Any, status: int, category: Any, message: Any) -> None:
+    name = instance_name.decode("utf-8", "replace") if isinstance(instance_name, bytes) else str(instance_name)
+    for slave in list(_LOGGERS.get(name, ())):
+        slave._on_log(status, category, message)
+
+
+def _shared_callbacks(version: str) -> Any:
+    """The callbacks struct of FMI ``version`` (1 or 2), with the proxy pointed at :func:`_dispatch`."""
+    from fmpy import calloc, free
+
+    if version not in _SHARED:
+        if version == "1":
+            from fmpy.fmi1 import (
+                fmi1CallbackAllocateMemoryTYPE,
+                fmi1CallbackFreeMemoryTYPE,
+                fmi1CallbackFunctions,
+                fmi1CallbackLoggerTYPE,
+            )
+            cb = fmi1CallbackFunctions()
+            raw = fmi1CallbackLoggerTYPE(lambda c, inst, st, cat, msg: _dispatch(inst, st, cat, msg))
+            cb.allocateMemory = fmi1CallbackAllocateMemoryTYPE(calloc)
+            cb.freeMemory = fmi1CallbackFreeMemoryTYPE(free)
+            cb.stepFinished = None
+        else:
+            from fmpy.fmi2 import (
+                fmi2CallbackAllocateMemoryTYPE,
+                fmi2CallbackFreeMemoryTYPE,
+                fmi2CallbackFunctions,
+                fmi2CallbackLoggerTYPE,
+            )
+            cb = fmi2CallbackFunctions()
+            raw = fmi2CallbackLoggerTYPE(lambda c, inst, st, cat, msg: _dispatch(inst, st, cat, msg))
+            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        _SHARED[version] = (cb, raw)
+    cb, raw = _SHARED[version]
+    # addLoggerProxy stores cb.logger in its global and puts the proxy in cb.logger; restoring our
+    # Python logger first makes the call safe to repeat (other code may have re-pointed the global)
+    cb.logger = raw
+    try:
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(byref(cb))
+    except Exception:  # no proxy for this platform: messages arrive unformatted, still dispatched
+        pass
+    return cb
 
 
 def live_instances() -> list[str]:
@@ -161,7 +217,6 @@ class FMUSlave:
         self._writes: list[_Group] = []
         self._out = np.empty(0)
         self._inp = np.empty(0)
-        self._zeros = np.empty(0)
         self._check_finite = True
         self._read_names: list[str] = []
         f = self._fmu._functions
@@ -196,37 +251,8 @@ class FMUSlave:
         self.log.append(f"[{label}]{' ' + cat if cat else ''} {txt(message)}")
 
     def _callbacks(self) -> Any:
-        from fmpy import calloc, free
-
-        if self._version == "1":
-            from fmpy.fmi1 import (
-                fmi1CallbackAllocateMemoryTYPE,
-                fmi1CallbackFreeMemoryTYPE,
-                fmi1CallbackFunctions,
-                fmi1CallbackLoggerTYPE,
-            )
-            cb = fmi1CallbackFunctions()
-            cb.logger = fmi1CallbackLoggerTYPE(lambda c, inst, st, cat, msg: self._on_log(st, cat, msg))
-            cb.allocateMemory = fmi1CallbackAllocateMemoryTYPE(calloc)
-            cb.freeMemory = fmi1CallbackFreeMemoryTYPE(free)
-            cb.stepFinished = None
-        else:
-            from fmpy.fmi2 import (
-                fmi2CallbackAllocateMemoryTYPE,
-                fmi2CallbackFreeMemoryTYPE,
-                fmi2CallbackFunctions,
-                fmi2CallbackLoggerTYPE,
-            )
-            cb = fmi2CallbackFunctions()
-            cb.logger = fmi2CallbackLoggerTYPE(lambda c, inst, st, cat, msg: self._on_log(st, cat, msg))
-            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            # formats the variadic arguments of the message in C before it reaches Python
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(cb))
-        except Exception as exc:  # no proxy for this platform: messages arrive unformatted
-            self.log.append(f"[master] logger proxy unavailable: {exc}")
+        cb = _shared_callbacks(self._version)
+        _LOGGERS.setdefault(self.name, weakref.WeakSet()).add(self)
         return cb
 
     def _fail(self, call: str, exc: BaseException | None = None, status: int | None = None,
@@ -375,7 +401,6 @@ class FMUSlave:
         if not (out.flags.c_contiguous and inp.flags.c_contiguous):
             raise ValueError("bind: buffers must be contiguous")
         self._out, self._inp = out, inp
-        self._zeros = np.zeros(len(out))
         self._check_finite = check_finite and len(out) > 0
         self._read_names = [v.name for v in reads]
         self._reads = self._groups(reads, "Get")
@@ -411,11 +436,12 @@ class FMUSlave:
             if not direct:
                 self._out[g.pos] = np.ctypeslib.as_array(g.array) if g.ctype is not ctypes.c_char else \
                     np.frombuffer(bytes(g.array), dtype=np.uint8)
-        # NaN * 0 = NaN and Inf * 0 = NaN, finite * 0 = 0: one dot product tests every value
-        if self._check_finite and (self._out @ self._zeros) != 0.0:
+        # a sum of floats is finite unless a term is NaN/Inf (or it overflows: checked exactly below)
+        if self._check_finite and not _isfinite(sum(self._out.tolist())):
             bad = [self._read_names[i] for i in np.flatnonzero(~np.isfinite(self._out))]
-            raise NonFiniteOutputError(component=self.name, call=f"fmi{self._version}Get",
-                                       time=self.time, variables=bad, log=list(self.log))
+            if bad:
+                raise NonFiniteOutputError(component=self.name, call=f"fmi{self._version}Get",
+                                           time=self.time, variables=bad, log=list(self.log))
 
     def set(self) -> None:
         """Write ``inp`` to every bound input (one call per type)."""

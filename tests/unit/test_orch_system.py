@@ -89,7 +89,7 @@ def test_type_mismatch():
 def test_unit_mismatch_is_a_warning():
     sensor = interface("Sensor", [var("depth", 0, "input", unit="m"), var("range", 1, "input", unit="ft")],
                        deps={})
-    comps = {"plant": {"fmu": "p.fmu"}, "s": {"fmu": "s.fmu"}}
+    comps = {"plant": {"fmu": "p.fmu", "start_values": {"mode": 1, "omega": [0.0] * 4}}, "s": {"fmu": "s.fmu"}}
     with pytest.warns(ScenarioWarning, match=r"unit mismatch, 'plant.y' is in m but 's.range' expects ft"):
         system = build_system(scenario([("plant.x", "s.depth"), ("plant.y", "s.range")], components=comps),
                               {"plant": PLANT, "s": sensor})
