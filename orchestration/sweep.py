@@ -321,7 +321,8 @@ def execute_run(run: RunSpec) -> dict[str, Any]:
     The row holds the run's identity, its parameter values and seed, one column per metric,
     ``status`` ('ok' or 'failed'), ``error`` (the message, empty when ok) and ``wall_time`` (s).
     """
-    from . import api
+    from .execution import run as run_scenario
+    from .scenario import load_scenario
 
     start = time.perf_counter()
     row: dict[str, Any] = {"run_id": run.run_id, "index": run.index, "variant": run.variant or "", "seed": run.seed,
@@ -333,8 +334,9 @@ def execute_run(run: RunSpec) -> dict[str, Any]:
         for target in run.run_seed_to:
             if target != "simulation.seed":
                 set_values[target] = run.seed
-        metrics = api.simulate_metrics(run.scenario, run.variant, set_values=set_values, step=step, stop=run.stop,
-                                       algorithm=run.algorithm, seed=seed)
+        scenario = load_scenario(run.scenario, run.variant, set_values=set_values, step=step, stop=run.stop,
+                                 algorithm=run.algorithm, seed=seed)
+        metrics = run_scenario(scenario, raise_on_fault=True).metrics
         wanted = run.metrics if run.metrics is not None else tuple(metrics)
         missing = [m for m in wanted if m not in metrics]
         if missing:
@@ -458,3 +460,60 @@ def _progress(total: int, enabled: bool, name: str) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, desc=f"sweep {name}", unit="run")
+
+
+def summary_figure(frame: Any, out_file: str | Path) -> Path | None:
+    """Distribution of every metric per variant (histograms of the successful runs) as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metric_cols = [c for c in frame.columns if c.startswith("metric:")]
+    ok = frame[frame["status"] == "ok"] if "status" in frame else frame
+    if not metric_cols or ok.empty:
+        return None
+    fig, axes = plt.subplots(len(metric_cols), 1, figsize=(7, 2.6 * len(metric_cols)), squeeze=False)
+    for ax, col in zip(axes[:, 0], metric_cols, strict=True):
+        values = ok[col].astype(float)
+        finite = values[np.isfinite(values)]
+        bins = np.histogram_bin_edges(finite, bins=20) if len(finite) else 10
+        for variant, group in ok.groupby("variant"):
+            data = group[col].astype(float)
+            ax.hist(data[np.isfinite(data)], bins=bins, alpha=0.6, label=f"{variant or 'base'} (n={len(data)})")
+        ax.set_xlabel(col.removeprefix("metric:"))
+        ax.set_ylabel("runs")
+        ax.legend(fontsize=8)
+    failed = int((frame["status"] != "ok").sum()) if "status" in frame else 0
+    fig.suptitle(f"{len(ok)} successful runs, {failed} failed")
+    fig.tight_layout()
+    out = Path(out_file)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def add_cli(subparsers: Any) -> None:
+    """Register ``uuv-cosim sweep SWEEP [--scheduler ADDRESS] [--workers N] [--out DIR]``."""
+    p = subparsers.add_parser("sweep", help="run a parameter sweep / Monte-Carlo study on Dask")
+    p.add_argument("sweep", type=Path, help="sweep TOML file")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes of the local cluster (default 2)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default results/sweeps/NAME)")
+    p.add_argument("--retry-failed", action="store_true", help="run the failed runs again")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(handler=cli_sweep)
+
+
+def cli_sweep(args: Any) -> int:
+    """Handler of ``uuv-cosim sweep``: exit status 0 when every run succeeded, 1 otherwise."""
+    spec = load_sweep(args.sweep)
+    out = args.out or Path("results") / "sweeps" / spec.name
+    frame = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, retry_failed=args.retry_failed,
+                      progress=not args.no_progress)
+    summary_figure(frame, Path(out) / "summary.png")
+    failed = frame[frame["status"] != "ok"]
+    print(f"{len(frame)} runs ({len(failed)} failed) -> {out}/results.parquet, results.csv, summary.png")
+    for _, row in failed.head(10).iterrows():
+        print(f"  failed run {row['run_id']} ({row['variant']}): {str(row['error']).splitlines()[0]}")
+    return 0 if failed.empty else 1
