@@ -26,7 +26,7 @@ pytestmark = pytest.mark.integration
 
 SOURCES = Path(__file__).parent / "orch_fmus"
 MODELS = {"OrchGain": "orch_gain.py", "OrchIntegrator": "orch_integrator.py", "OrchSource": "orch_source.py",
-          "OrchFaulty": "orch_faulty.py"}
+          "OrchFaulty": "orch_faulty.py", "OrchTyped": "orch_typed.py"}
 
 
 @pytest.fixture(scope="session")
@@ -149,6 +149,32 @@ def test_multirate_with_real_fmus(tmp_path, orch_fmus):
     # x held between steps: x_{j+1} = x_j (1 - hK m) with the macro step m h
     x = result["integ.x"]
     np.testing.assert_allclose(x[[1, 5, 9]], [0.2, 0.2 ** 2, 0.2 ** 2 * 0.6], rtol=1e-13)
+
+
+def test_integer_and_boolean_connections(tmp_path, orch_fmus):
+    # a.count (Integer) -> b.n_in, a.odd (Boolean) -> b.b_in; both without feedthrough
+    body = """
+[components.a]
+fmu = "{OrchTyped}"
+[components.b]
+fmu = "{OrchTyped}"
+[[connections]]
+from = ["a.count", "a.odd"]
+to = ["b.n_in", "b.b_in"]
+[recording]
+signals = ["a.count", "a.odd", "b.n_out", "b.b_out"]
+"""
+    p = write_scenario(tmp_path / "typed.toml", orch_fmus, body, stop=0.6)
+    with pytest.warns(orchestration.ScenarioWarning, match="component 'a': inputs left unconnected"):
+        sc = orchestration.load_scenario(p)
+        result = orchestration.run(sc)
+    assert result.ok, result.fault
+    count = np.arange(7.0)
+    np.testing.assert_array_equal(result["a.count"], count)
+    np.testing.assert_array_equal(result["a.odd"], count % 2)
+    # Gauss-Seidel order a, b: b steps with a's values at t_{k+1}
+    np.testing.assert_array_equal(result["b.n_out"][1:], count[1:] + 1)
+    np.testing.assert_array_equal(result["b.b_out"][1:], 1 - count[1:] % 2)
 
 
 def test_results_written_csv_units_manifest_metrics_plot(tmp_path, orch_fmus):

@@ -1,0 +1,94 @@
+"""Execution with fake slaves: SIGINT, scheduled events, recorder, result files."""
+
+from __future__ import annotations
+
+import json
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_orch_algorithm import ITF, MODELS, Accumulator, FakeSlave, build
+
+from orchestration.execution import Execution
+from orchestration.observers import Recorder
+from orchestration.scenario import parse_scenario
+from orchestration.system import build_system
+
+
+class Interrupting(Accumulator):
+    """Sends SIGINT to the process during its 5th step (as a user's Ctrl-C would)."""
+
+    def __init__(self):
+        super().__init__()
+        self.n = 0
+
+    def do_step(self, t, h):
+        super().do_step(t, h)
+        self.n += 1
+        if self.n == 5:
+            signal.raise_signal(signal.SIGINT)
+
+
+def factory_for(kinds, slaves, models=MODELS):
+    def factory(name, inst, fmu):
+        slaves[name] = FakeSlave(name, models[kinds[name]](), [])
+        return slaves[name]
+    return factory
+
+
+def test_sigint_stops_the_run_writes_results_and_closes_everything(tmp_path):
+    system, kinds = build({"src": ("src", {}, 1), "acc": ("acc", {}, 1)}, [("src.y", "acc.u")], stop=10.0)
+    kinds["acc"] = "interrupting"
+    slaves = {}
+    previous = signal.getsignal(signal.SIGINT)
+    result = Execution(system, slave_factory=factory_for(kinds, slaves, {**MODELS, "interrupting": Interrupting})
+                       ).run(tmp_path)
+    assert result.status == "interrupted" and "SIGINT" in str(result.fault)
+    # the interrupt arrived during step k = 4; that step completed, then the run stopped
+    assert result.steps_done == 5 and result.n_steps == 100
+    np.testing.assert_allclose(result.time, 0.1 * np.arange(6), rtol=0, atol=1e-15)
+    assert all(s.closed for s in slaves.values())
+    assert signal.getsignal(signal.SIGINT) is previous  # handler restored
+    rows = (tmp_path / "signals.csv").read_text().splitlines()
+    assert len(rows) == 1 + 6
+    assert json.loads((tmp_path / "manifest.json").read_text())["status"] == "interrupted"
+
+
+def test_scheduled_event_changes_an_unconnected_input_at_the_first_point_after_it():
+    data = {"simulation": {"stop": 1.0, "step": 0.1},
+            "components": {"acc": {"fmu": "/x/acc.fmu", "start_values": {"u": 0.0}}},
+            "events": [{"time": 0.25, "variable": "acc.u", "value": 2.0}]}
+    system = build_system(parse_scenario(data, Path("/tmp/e.toml")), {"acc": ITF["acc"]}, emit_warnings=False)
+    slaves = {}
+    result = Execution(system, slave_factory=factory_for({"acc": "acc"}, slaves)).run()
+    assert result.ok
+    # u = 2 from t_3 = 0.3 (first point >= 0.25): x = 0 up to t_3, then x_{k+1} = x_k + 0.1 * 2
+    expected = np.concatenate([np.zeros(4), 0.2 * np.arange(1, 8)])
+    np.testing.assert_allclose(result.signals["acc.x"], expected, rtol=0, atol=1e-14)
+
+
+def test_event_on_connected_input_is_refused():
+    from orchestration.errors import ScenarioError
+    data = {"simulation": {"stop": 1.0, "step": 0.1},
+            "components": {"src": {"fmu": "/x/s.fmu"}, "acc": {"fmu": "/x/acc.fmu"}},
+            "connections": [{"from": "src.y", "to": "acc.u"}],
+            "events": [{"time": 0.25, "variable": "acc.u", "value": 2.0}]}
+    with pytest.raises(ScenarioError, match="is connected"):
+        build_system(parse_scenario(data, Path("/tmp/e.toml")), {"src": ITF["src"], "acc": ITF["acc"]},
+                     emit_warnings=False)
+
+
+def test_recorder_is_preallocated_and_round_trips_csv(tmp_path):
+    system, _ = build({"src": ("src", {}, 1)}, [], stop=0.5)
+    rec = Recorder(system.recorded, np.array([0]), 5, 0.0, 0.1)
+    buffer_id = id(rec.data)
+    out = np.zeros(1)
+    for k in range(6):
+        out[0] = np.pi * k + 1e-17 * k
+        rec.record(k, out)
+    assert id(rec.data) == buffer_id and rec.data.shape == (6, 1)
+    csv_path, units_path = rec.write_csv(tmp_path / "s.csv")
+    back = np.loadtxt(csv_path, delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(back[:, 1], np.pi * np.arange(6) + 1e-17 * np.arange(6))
+    assert json.loads(units_path.read_text()) == {"time": "s", "src.y": ""}
