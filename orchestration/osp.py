@@ -1,0 +1,119 @@
+"""Export a scenario as the OSP system structure (``OspSystemStructure.xml``) that libcosim reads.
+
+Format: namespace ``http://opensimulationplatform.com/MSMI/OSPSystemStructure``, version 0.1
+(libcosim's ``data/xsd/OspSystemStructure.xsd``, which libcosim validates against)::
+
+    <OspSystemStructure version="0.1">
+      <StartTime/> <EndTime/> <BaseStepSize/> <Algorithm>fixedStep</Algorithm>
+      <Simulators>
+        <Simulator name="plant" source="UUVPlant.fmu" stepSize="0.01">
+          <InitialValues><InitialValue variable="m"><Real value="1.12"/></InitialValue></InitialValues>
+        </Simulator>
+      </Simulators>
+      <Connections>
+        <VariableConnection><Variable simulator="a" name="y"/><Variable simulator="b" name="u"/></VariableConnection>
+      </Connections>
+    </OspSystemStructure>
+
+A component stepping every ``m`` base steps gets ``stepSize = m h``. Start values (after the
+variant, overrides and the seed) become initial values. FMU sources are written relative to the
+XML file, or the FMUs are copied beside it (``copy_fmus=True``) to make a self-contained folder.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from .errors import ScenarioError
+from .scenario import Scenario
+from .system import System, build_system
+
+__all__ = ["OSP_NS", "export_osp", "osp_text"]
+
+OSP_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
+_TYPES = {"real": "Real", "integer": "Integer", "boolean": "Boolean", "string": "String"}
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def osp_text(system: System, sources: dict[str, str]) -> str:
+    """``OspSystemStructure.xml`` text of a resolved system; ``sources`` maps component -> FMU URI."""
+    sim = system.scenario.simulation
+    ET.register_namespace("", OSP_NS)
+
+    def el(parent: ET.Element | None, tag: str, text: str | None = None, **attrs: str) -> ET.Element:
+        e = ET.Element(f"{{{OSP_NS}}}{tag}", attrs) if parent is None else \
+            ET.SubElement(parent, f"{{{OSP_NS}}}{tag}", attrs)
+        if text is not None:
+            e.text = text
+        return e
+
+    root = el(None, "OspSystemStructure", version="0.1")
+    el(root, "StartTime", _num(sim.start))
+    el(root, "EndTime", _num(sim.stop))
+    el(root, "BaseStepSize", _num(sim.step))
+    el(root, "Algorithm", "fixedStep")
+    sims = el(root, "Simulators")
+    for n, inst in system.instances.items():
+        s = el(sims, "Simulator", name=n, source=sources[n], stepSize=_num(inst.step_multiple * sim.step))
+        if inst.start_values:
+            ivs = el(s, "InitialValues")
+            for sv in inst.start_values:
+                typ = _TYPES.get(sv.variable.kind)
+                if typ is None:
+                    raise ScenarioError(f"start values of type {sv.variable.type} cannot be written to OSP",
+                                        component=n, variable=sv.variable.name)
+                v = sv.value
+                text = _num(v) if typ == "Real" else ("true" if v else "false") if typ == "Boolean" else str(v)
+                el(el(ivs, "InitialValue", variable=sv.variable.name), typ, value=text)
+    if system.connections:
+        conns = el(root, "Connections")
+        for c in system.connections:
+            vc = el(conns, "VariableConnection")
+            el(vc, "Variable", simulator=c.src.component, name=c.src.variable.name)
+            el(vc, "Variable", simulator=c.dst.component, name=c.dst.variable.name)
+    ET.indent(root, space="  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def export_osp(scenario: Scenario | System, dest: str | Path, *, copy_fmus: bool = False) -> Path:
+    """Write ``OspSystemStructure.xml`` for a scenario (variant and overrides applied).
+
+    Parameters
+    ----------
+    scenario : Scenario or System
+    dest : str or pathlib.Path
+        A folder (the file is ``dest/OspSystemStructure.xml``) or an ``.xml`` file path.
+    copy_fmus : bool
+        Copy the FMUs beside the XML file (sources are then bare file names).
+
+    Returns
+    -------
+    pathlib.Path
+        The XML file.
+    """
+    system = scenario if isinstance(scenario, System) else build_system(scenario, emit_warnings=False)
+    dest = Path(dest)
+    xml = dest if dest.suffix.lower() == ".xml" else dest / "OspSystemStructure.xml"
+    xml.parent.mkdir(parents=True, exist_ok=True)
+    sources: dict[str, str] = {}
+    copied: dict[Path, str] = {}
+    for n in system.instances:
+        fmu = system.scenario.components[n].fmu.resolve()
+        if copy_fmus:
+            if fmu not in copied:
+                name = fmu.name
+                while name in copied.values():
+                    name = f"{fmu.stem}_{len(copied)}.fmu"
+                shutil.copy2(fmu, xml.parent / name)
+                copied[fmu] = name
+            sources[n] = copied[fmu]
+        else:
+            sources[n] = Path(os.path.relpath(fmu, xml.parent.resolve())).as_posix()
+    xml.write_text(osp_text(system, sources))
+    return xml
