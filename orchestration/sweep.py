@@ -299,7 +299,8 @@ def expand_runs(spec: SweepSpec) -> list[RunSpec]:
         for s in range(n_samples):
             values: dict[str, Any] = {p.name: v for p, v in zip(grid, point, strict=True)}
             values.update({p.name: p.from_unit(unit[s, j]) for j, p in enumerate(rand)})
-            design.append((values, int(seeds[g_index * n_samples + s])))
+            # FMI Integer is int32: keep seeds in [0, 2^31)
+            design.append((values, int(seeds[g_index * n_samples + s]) & 0x7FFFFFFF))
     for variant in spec.variants:
         for values, seed in design:
             assignments: dict[str, Any] = {}
