@@ -167,3 +167,58 @@ def open_fmu_module(fmu_path, fmu_unzip_dir) -> Iterator[Callable[..., FmuInstan
     """Like ``open_fmu``, for module-scoped fixtures; the instances are freed after the module."""
     yield from _instance_factory(fmu_path, fmu_unzip_dir)
 
+
+
+OPEN_LOOP_SCENARIO = """
+description = "Open-loop plant under seeded disturbances: a small, fast scenario of real FMUs for tests"
+
+[simulation]
+stop = 2.0
+step = 0.01
+seed = 1
+seed_to = ["disturbance.seed"]
+
+[components.plant]
+fmu = "{plant}"
+start_values = {{ "omega[1:4]" = [4.6, 4.6, 4.6, 4.6] }}
+
+[components.disturbance]
+fmu = "{disturbance}"
+start_values = {{ force3_noise_sigma = 0.2, force3_noise_tau = 0.3, torque1_noise_sigma = 0.01 }}
+
+[[connections]]
+from = "disturbance.force[1:3]"
+to = "plant.force[1:3]"
+
+[[connections]]
+from = "disturbance.torque[1:3]"
+to = "plant.torque[1:3]"
+
+[[metrics]]
+name = "final_depth"
+kind = "final"
+expr = "plant.z"
+
+[[metrics]]
+name = "max_roll"
+kind = "max"
+expr = "abs(plant.phi)"
+window = [1.0, 2.0]
+
+[variants.heavy]
+start_values = {{ plant = {{ m = 1.2 }} }}
+
+[variants.light]
+start_values = {{ plant = {{ m = 1.0 }} }}
+"""
+
+
+@pytest.fixture
+def open_loop_scenario(fmu_path: Callable[[str], Path]) -> Callable[[Path], Path]:
+    """Writer ``open_loop_scenario(path)`` of a 2 s plant + disturbance scenario with variants heavy/light."""
+
+    def write(path: Path) -> Path:
+        path.write_text(OPEN_LOOP_SCENARIO.format(plant=fmu_path("UUVPlant"), disturbance=fmu_path("Disturbance")))
+        return path
+
+    return write

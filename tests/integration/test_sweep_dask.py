@@ -13,43 +13,6 @@ from orchestration.sweep import execute_run, expand_runs, load_sweep, run_sweep
 
 pytestmark = pytest.mark.integration
 
-SCENARIO = """
-[simulation]
-stop = 2.0
-step = 0.01
-seed = 1
-seed_to = ["disturbance.seed"]
-
-[components.plant]
-fmu = "{plant}"
-start_values = {{ "omega[1:4]" = [4.6, 4.6, 4.6, 4.6] }}
-
-[components.disturbance]
-fmu = "{disturbance}"
-start_values = {{ force3_noise_sigma = 0.2, force3_noise_tau = 0.3, torque1_noise_sigma = 0.01 }}
-
-[[connections]]
-from = "disturbance.force[1:3]"
-to = "plant.force[1:3]"
-
-[[connections]]
-from = "disturbance.torque[1:3]"
-to = "plant.torque[1:3]"
-
-[[metrics]]
-name = "final_depth"
-kind = "final"
-expr = "plant.z"
-
-[[metrics]]
-name = "max_roll"
-kind = "max"
-expr = "abs(plant.phi)"
-
-[variants.heavy]
-start_values = {{ plant = {{ m = 1.2 }} }}
-"""
-
 SWEEP = """
 [sweep]
 scenario = "scenario.toml"
@@ -67,10 +30,8 @@ high = 1.05e-3
 
 
 @pytest.fixture
-def sweep_file(tmp_path: Path, fmu_path: Callable[[str], Path]) -> Path:
-    scenario = SCENARIO.format(plant=fmu_path("UUVPlant"), disturbance=fmu_path("Disturbance"))
-    scenario += "\n[variants.light]\nstart_values = { plant = { m = 1.0 } }\n"
-    (tmp_path / "scenario.toml").write_text(scenario)
+def sweep_file(tmp_path: Path, open_loop_scenario: Callable[[Path], Path]) -> Path:
+    open_loop_scenario(tmp_path / "scenario.toml")
     path = tmp_path / "sweep.toml"
     path.write_text(SWEEP)
     return path

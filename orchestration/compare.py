@@ -1,0 +1,204 @@
+"""Compare the variants of a scenario: run each, tabulate the metrics, overlay the metric signals.
+
+``uuv-cosim compare SCENARIO [--variants a,b] [--out DIR]`` runs every named variant (all of the
+file's by default) into ``DIR/<variant>/`` (CSV, manifest, metrics, plots) and writes
+``DIR/report.md``: a table of every metric per variant, the wall time and real-time factor of
+each run, one overlay figure per metric expression (the expression against time, one line per
+variant, the metric's window shaded) and links to each variant's own plots.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ScenarioError
+from .execution import RunResult, run
+from .metrics import evaluate, parse_expression
+from .observers import write_json
+from .scenario import MetricSpec, load_scenario
+
+__all__ = ["Comparison", "compare_variants", "format_report"]
+
+
+@dataclass
+class Comparison:
+    """Results of every variant of one scenario."""
+
+    scenario: Path
+    out_dir: Path
+    results: dict[str, RunResult] = field(default_factory=dict)
+    metrics: list[MetricSpec] = field(default_factory=list)
+    figures: list[Path] = field(default_factory=list)
+    report: Path | None = None
+
+    @property
+    def ok(self) -> bool:
+        """True when every variant ran to its stop time."""
+        return all(r.ok for r in self.results.values())
+
+
+def _label(variant: str | None) -> str:
+    return variant or "base"
+
+
+def compare_variants(
+    scenario: str | Path,
+    variants: Sequence[str | None] | None = None,
+    out_dir: str | Path | None = None,
+    *,
+    step: float | None = None,
+    stop: float | None = None,
+    set_values: dict[str, Any] | None = None,
+    progress: bool | None = False,
+) -> Comparison:
+    """Run the variants of ``scenario`` and write the comparison report.
+
+    Parameters
+    ----------
+    scenario : path
+        Scenario TOML file.
+    variants : sequence of str, optional
+        Variant names (None in the list stands for the scenario without variant); default every
+        variant of the file, or the bare scenario when it has none.
+    out_dir : path, optional
+        Output folder (default ``results/compare/<scenario stem>``).
+    step, stop, set_values
+        Overrides applied to every variant (see :func:`orchestration.load_scenario`).
+    """
+    path = Path(scenario).resolve()
+    base = load_scenario(path)
+    names: list[str | None] = list(variants) if variants is not None else (list(base.variants) or [None])
+    for v in names:
+        if v is not None and v not in base.variants:
+            load_scenario(path, v)  # raises the ScenarioError with suggestions
+    out = Path(out_dir) if out_dir is not None else Path("results") / "compare" / path.stem
+    out.mkdir(parents=True, exist_ok=True)
+    comparison = Comparison(scenario=path, out_dir=out)
+    for v in names:
+        sc = load_scenario(path, v, set_values=set_values, step=step, stop=stop)
+        comparison.metrics = comparison.metrics or list(sc.metrics)
+        comparison.results[_label(v)] = run(sc, out_dir=out / _label(v), progress=progress)
+    comparison.figures = _overlay_figures(comparison)
+    summary = {label: {"status": r.status, "wall_time": r.wall_time, "metrics": r.metrics,
+                       "fault": str(r.fault) if r.fault else None} for label, r in comparison.results.items()}
+    write_json(out / "comparison.json", summary)
+    comparison.report = out / "report.md"
+    comparison.report.write_text(format_report(comparison))
+    return comparison
+
+
+def _overlay_figures(c: Comparison) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    figures: list[Path] = []
+    seen: dict[str, Path] = {}
+    for m in c.metrics:
+        if m.expr in seen:
+            continue
+        expr = parse_expression(m.expr, where=f"metric '{m.name}'")
+        fig, ax = plt.subplots(figsize=(8, 3.6), dpi=100)
+        try:
+            for label, r in c.results.items():
+                if r.time.size == 0:
+                    continue
+                try:
+                    y = evaluate(expr, r.signals, r.time)
+                except KeyError:
+                    continue  # a variant that did not record a signal of this expression
+                ax.plot(r.time, y, label=label, lw=1.2)
+            if m.window is not None:
+                ax.axvspan(*m.window, color="0.85", zorder=0, label="metric window")
+            ax.set_xlabel("time [s]")
+            ax.set_title(m.expr, fontsize=9)
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize="small")
+            fig.tight_layout()
+            path = c.out_dir / f"overlay_{m.name}.png"
+            fig.savefig(path)
+        finally:
+            plt.close(fig)
+        seen[m.expr] = path
+        figures.append(path)
+    return figures
+
+
+def _fmt(x: float) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "—"
+    if x == 0 or 1e-3 <= abs(x) < 1e4:
+        return f"{x:.4g}"
+    return f"{x:.3e}"
+
+
+def format_report(c: Comparison) -> str:
+    """The Markdown report of a comparison."""
+    labels = list(c.results)
+    lines = [f"# Comparison: {c.scenario.name}", "",
+             f"Scenario `{c.scenario}`, run {_dt.datetime.now(_dt.UTC):%Y-%m-%d %H:%M} UTC.", ""]
+    descriptions = {m.name: m.description for m in c.metrics}
+    lines += ["| metric | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
+    for m in c.metrics:
+        window = f" [{m.window[0]:g}, {m.window[1]:g}] s" if m.window else ""
+        name = f"{m.name} ({m.kind}{window})"
+        lines.append(f"| {name} | " + " | ".join(_fmt(c.results[lb].metrics.get(m.name, math.nan))
+                                                   for lb in labels) + " |")
+    lines.append("| status | " + " | ".join(c.results[lb].status for lb in labels) + " |")
+    lines.append("| wall time [s] | " + " | ".join(_fmt(c.results[lb].wall_time) for lb in labels) + " |")
+    rtf = []
+    for lb in labels:
+        r = c.results[lb]
+        simulated = float(r.time[-1] - r.time[0]) if r.time.size else 0.0
+        rtf.append(_fmt(simulated / r.wall_time) if r.wall_time > 0 else "—")
+    lines.append("| real-time factor | " + " | ".join(rtf) + " |")
+    lines.append("")
+    if any(descriptions.values()):
+        lines += ["Metrics:", ""] + [f"- `{n}`: {d}" for n, d in descriptions.items() if d] + [""]
+    for lb in labels:
+        fault = c.results[lb].fault
+        if fault is not None:
+            lines += [f"**{lb} stopped early**: `{str(fault).splitlines()[0]}`", ""]
+    for fig in c.figures:
+        lines += [f"![{fig.stem}]({fig.name})", ""]
+    lines += ["Per-variant outputs (CSV, manifest, metrics, plots):", ""]
+    for lb in labels:
+        r = c.results[lb]
+        pngs = [p for p in r.files if p.suffix == ".png"]
+        links = ", ".join(f"[{p.name}]({lb}/{p.name})" for p in pngs)
+        lines.append(f"- **{lb}**: [{lb}/]({lb}/)" + (f" — {links}" if links else ""))
+    return "\n".join(lines) + "\n"
+
+
+def add_cli(subparsers: Any) -> None:
+    """Register ``uuv-cosim compare SCENARIO [--variants A,B] [--out DIR] [--step H] [--stop T]``."""
+    p = subparsers.add_parser("compare", help="run every variant of a scenario and write a comparison report")
+    p.add_argument("scenario", type=Path)
+    p.add_argument("--variants", help="comma-separated variant names (default: all of the file)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default results/compare/NAME)")
+    p.add_argument("--step", type=float, default=None, help="base communication step, s")
+    p.add_argument("--stop", type=float, default=None, help="stop time, s")
+    p.set_defaults(handler=cli_compare)
+
+
+def cli_compare(args: Any) -> int:
+    """Handler of ``uuv-cosim compare``: 0 when every variant ran to its stop time."""
+    variants = [v.strip() for v in args.variants.split(",")] if args.variants else None
+    try:
+        c = compare_variants(args.scenario, variants, args.out, step=args.step, stop=args.stop, progress=None)
+    except ScenarioError as exc:
+        print(f"error: {exc}")
+        return 2
+    print(f"report: {c.report}")
+    for label, r in c.results.items():
+        summary = ", ".join(f"{k}={_fmt(v)}" for k, v in r.metrics.items())
+        print(f"  {label}: {r.status}; {summary}")
+    return 0 if c.ok else 1
+
+
