@@ -70,7 +70,8 @@ def step_count(start: float, stop: float, h: float) -> int:
 class _Node:
     """Per-component plan: index arrays, buffer views and bound slave methods."""
 
-    __slots__ = ("get", "has_inputs", "inp", "m", "name", "reads", "set", "slave", "src", "step", "writes")
+    __slots__ = ("get", "has_inputs", "hm", "inp", "m", "name", "reads", "set", "slave", "src", "step", "take",
+                 "writes")
 
     def __init__(self, name: str, slave: Slave, m: int) -> None:
         self.name = name
@@ -84,6 +85,8 @@ class _Node:
         self.get = slave.get
         self.set = slave.set
         self.step = slave.step
+        self.hm = 0.0
+        self.take = None
 
 
 class MasterAlgorithm:
@@ -150,11 +153,15 @@ class MasterAlgorithm:
             a += len(node.reads)
             b += len(node.writes)
             node.slave.bind(node.reads, out_view, node.writes, node.inp, check)
+            # bound after bind(): a slave may install specialised methods there
+            node.get, node.set, node.step = node.slave.get, node.slave.set, node.slave.step
         src_of = {(c.dst.component, c.dst.variable.name): pos[(c.src.component, c.src.variable.name)]
                   for c in system.connections}
         for node in nodes.values():
             node.src = np.asarray([src_of[(node.name, v.name)] for v in node.writes], dtype=np.intp)
             node.has_inputs = len(node.writes) > 0
+            node.hm = node.m * self.h
+            node.take = self._gather(node)
         self.record_index = np.asarray([pos[(r.component, r.variable.name)] for r in system.recorded],
                                        dtype=np.intp)
         self.position = pos
@@ -162,6 +169,15 @@ class MasterAlgorithm:
         self.max_multiple = max(n.m for n in self.nodes)
         self.uniform = self.max_multiple == 1
         self.current: str | None = None
+
+    def _gather(self, node: _Node):
+        """``inp_i = out[src_i]`` for the node's inputs, one ``ndarray.take`` into its input view."""
+        take, src, inp = self.out.take, node.src, node.inp
+
+        def gather() -> None:
+            take(src, None, inp, "clip")
+
+        return gather
 
     def time(self, k: int) -> float:
         """``t_k = t0 + k h``, s."""
@@ -176,11 +192,10 @@ class MasterAlgorithm:
         for node in self.nodes:
             self.current = node.name
             node.get()
-        out = self.out
         for node in self.nodes:
             if node.has_inputs:
                 self.current = node.name
-                np.take(out, node.src, out=node.inp, mode="clip")
+                node.take()
                 node.set()
                 node.get()
 
@@ -191,6 +206,8 @@ class MasterAlgorithm:
             for node in self.nodes:
                 self.current = node.name
                 node.slave.initialize(self.system.instances[node.name].start_values, self.t0, sim.stop)
+                # a slave may specialise its methods once instantiated
+                node.get, node.set, node.step = node.slave.get, node.slave.set, node.slave.step
             self._propagate()
             for node in self.nodes:
                 self.current = node.name
@@ -227,7 +244,6 @@ class GaussSeidel(MasterAlgorithm):
     def step(self, k: int) -> None:
         """One base step ``t_k -> t_{k+1}`` (see the module docstring for the exact semantics)."""
         t = self.t0 + k * self.h
-        out = self.out
         tail = k + self.max_multiple > self.n_steps
         try:
             for node in self.nodes:
@@ -236,9 +252,9 @@ class GaussSeidel(MasterAlgorithm):
                     continue
                 self.current = node.name
                 if node.has_inputs:
-                    np.take(out, node.src, out=node.inp, mode="clip")
+                    node.take()
                     node.set()
-                node.step(t, self._h(node, k) if tail else m * self.h)
+                node.step(t, self._h(node, k) if tail else node.hm)
                 node.get()
         except SimulationFault:
             raise
@@ -254,18 +270,17 @@ class Jacobi(MasterAlgorithm):
     def step(self, k: int) -> None:
         """One base step ``t_k -> t_{k+1}`` (see the module docstring for the exact semantics)."""
         t = self.t0 + k * self.h
-        out = self.out
         due = self._due(k)
         tail = k + self.max_multiple > self.n_steps
         try:
             for node in due:
                 if node.has_inputs:
                     self.current = node.name
-                    np.take(out, node.src, out=node.inp, mode="clip")
+                    node.take()
                     node.set()
             for node in due:
                 self.current = node.name
-                node.step(t, self._h(node, k) if tail else node.m * self.h)
+                node.step(t, self._h(node, k) if tail else node.hm)
             for node in due:
                 self.current = node.name
                 node.get()

@@ -65,6 +65,8 @@ class RunResult:
         Base steps planned.
     wall_time : float
         s, initialisation to cleanup.
+    loop_time : float
+        s spent in the stepping loop (steps, records, events), without loading and initialisation.
     out_dir : pathlib.Path or None
     files : list of pathlib.Path
         Files written.
@@ -82,6 +84,7 @@ class RunResult:
     n_steps: int
     wall_time: float
     out_dir: Path | None
+    loop_time: float = 0.0
     files: list[Path] = field(default_factory=list)
     manifest: dict[str, Any] = field(default_factory=dict)
     system: System | None = None
@@ -119,6 +122,8 @@ class Execution:
         self.slaves: dict[str, Slave] = {}
         self.algorithm: MasterAlgorithm | None = None
         self._interrupted = False
+        self._loop_start = 0.0
+        self.loop_time = 0.0
 
     def _on_sigint(self, signum: int, frame: Any) -> None:
         self._interrupted = True
@@ -164,6 +169,7 @@ class Execution:
             step, record, out = alg.step, recorder.record, alg.out
             ev_steps = events.steps
             t_check = _time.perf_counter()
+            self._loop_start = t_check
             for k in range(n):
                 if k and k in ev_steps:
                     events.apply(k, self.slaves)
@@ -191,6 +197,7 @@ class Execution:
         except SimulationFault as exc:
             status, fault = "fault", exc
         finally:
+            self.loop_time = _time.perf_counter() - self._loop_start if self._loop_start else 0.0
             if bar is not None:
                 bar.close()
             self._close_all()
@@ -235,11 +242,12 @@ class Execution:
         manifest = build_manifest(system, algorithm=algorithm, step=h, status=status, wall_time=wall,
                                   steps_done=steps_done, n_steps=n_steps, fault=str(fault) if fault else None,
                                   files=[str(f.name) for f in files] + (["manifest.json"] if out else []))
+        manifest["loop_time_s"] = self.loop_time
         if out is not None:
             files.append(write_json(out / "manifest.json", manifest))
         return RunResult(status=status, time=t, signals=sig, units=units, metrics=metrics, fault=fault,
-                         steps_done=steps_done, n_steps=n_steps, wall_time=wall, out_dir=out, files=files,
-                         manifest=manifest, system=system)
+                         steps_done=steps_done, n_steps=n_steps, wall_time=wall, out_dir=out,
+                         loop_time=self.loop_time, files=files, manifest=manifest, system=system)
 
 
 def run(scenario: Scenario | System, out_dir: str | Path | None = None, *,

@@ -57,7 +57,7 @@ class Recorder:
 
     def record(self, k: int, out: np.ndarray) -> None:
         """Store the values of the signals at ``t_k`` (row k)."""
-        np.take(out, self.index, out=self.data[k], mode="clip")
+        out.take(self.index, None, self.data[k], "clip")
         self.rows = k + 1
 
     @property
