@@ -1,0 +1,161 @@
+"""Benchmark of the control components: MPC solve time (N = 30, 60) and observer step cost.
+
+The MPC is timed on the QP sequences of the closed-loop scenarios S1 (setpoint step from rest, the
+hardest transient: rotors and tilt limit saturated for the first seconds), S1 with a 10 s minimum-jerk
+approach, and S2 (helix), run with :mod:`components.closed_loop` (ESO4 + MPC mode 'model', table1).
+Reported per solve: OSQP run time (update + solve), wall time of the whole ``Mpc.solve`` call
+(targets, vectors, solve), and iterations, as median, p99 and max. The real-time budget is the MPC
+step, 50 ms.
+
+Usage::
+
+    .venv/bin/python bench/bench_control.py [--quick] [--repeats R] [--no-write]
+
+Prints a markdown section and writes it into docs/benchmarks.md (section ``control``, via
+bench/_report.py). Each run is repeated R times (default 3): the table gives the median over the
+runs of each per-run statistic, and the largest maximum seen. Iterations are deterministic.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from _report import machine, write_section
+
+from components.closed_loop import scenario, simulate
+from components.mpc import Mpc
+from components.observer import ExtendedStateObserver
+from components.params import vehicle_params
+from components.reference import Setpoint
+
+PARAMS = vehicle_params("table1")
+
+
+class _TimedMpc:
+    """Wraps Mpc.step to record the wall time and diagnostics of each new solve."""
+
+    def __init__(self, mpc: Mpc) -> None:
+        self.mpc = mpc
+        self.wall: list[float] = []
+        self.osqp: list[float] = []
+        self.iters: list[int] = []
+        self._last = None
+
+    def step(self, h, xhat, dhat, ref_pos, ref_vel, ref_acc):
+        out = self.mpc.step(h, xhat, dhat, ref_pos, ref_vel, ref_acc)
+        if out is not self._last:
+            self.wall.append(out.wall_time)
+            self.osqp.append(out.solve_time)
+            self.iters.append(out.iterations)
+            self._last = out
+        return out
+
+
+def _stats(runs: list[list[float]], scale: float = 1e3) -> str:
+    """median over runs of (median, p99) per run, and the largest max of all runs (ms)."""
+    med = np.median([np.median(r) for r in runs]) * scale
+    p99 = np.median([np.percentile(r, 99) for r in runs]) * scale
+    worst = max(max(r) for r in runs) * scale
+    return f"{med:.2f} / {p99:.2f} / {worst:.2f}"
+
+
+def bench_mpc(quick: bool, repeats: int) -> list[str]:
+    rows = ["| case | N | solves | OSQP time ms (median / p99 / max) | wall ms (median / p99 / max) "
+            "| iterations (median / p99 / max) | position RMS m | closed-loop run s |",
+            "|---|---|---|---|---|---|---|---|"]
+    s1 = scenario("s1", PARAMS)
+    s2 = scenario("s2", PARAMS)
+    smooth = Setpoint(target=[1, 2, -3, 0], start=[0, 0, 0, 0], duration=10.0)
+    cases = [
+        ("S1 step setpoint", "s1", s1.reference, 20.0 if quick else s1.duration),
+        ("S1 smooth approach 10 s", "s1", smooth, 20.0 if quick else s1.duration),
+        ("S2 helix", "s2", s2.reference, 20.0 if quick else s2.duration),
+    ]
+    setups: list[float] = []
+    for name, dist_name, ref, duration in cases:
+        for N in (30, 60):
+            osqp_runs, wall_runs, sims = [], [], []
+            for _ in range(repeats):
+                mpc = Mpc(PARAMS, horizon=N)
+                # set-up (DARE, OSQP factorisation) outside the timed loop: once per (Ts, yaw)
+                t0 = time.perf_counter()
+                mpc.structure(0.05, 0.0)
+                setups.append(time.perf_counter() - t0)
+                timed = _TimedMpc(mpc)
+                obs = ExtendedStateObserver(PARAMS, channels=4)
+                dist = scenario(dist_name, PARAMS).disturbance
+                t0 = time.perf_counter()
+                res = simulate(PARAMS, timed, obs, ref, dist, duration)
+                sims.append(time.perf_counter() - t0)
+                osqp_runs.append(timed.osqp)
+                wall_runs.append(timed.wall)
+            it = np.asarray(timed.iters, dtype=float)
+            rows.append(
+                f"| {name} | {N} | {len(it)} | {_stats(osqp_runs)} | {_stats(wall_runs)} | "
+                f"{np.median(it):.0f} / {np.percentile(it, 99):.0f} / {it.max():.0f} | {res.rms():.4f} | "
+                f"{np.median(sims):.1f} |"
+            )
+    rows += ["", f"QP set-up (model, DARE, OSQP setup), once per (Ts, yaw): median {np.median(setups) * 1e3:.1f} ms."]
+    return rows
+
+
+def bench_observer(n: int) -> list[str]:
+    rows = ["| observer | step µs (median / p99) | gain computation ms (cache miss) |", "|---|---|---|"]
+    rng = np.random.default_rng(0)
+    ys = rng.normal(scale=0.01, size=(n, 6))
+    # yaw at the linearisation point: no gain recomputation inside the timed steps
+    ys[:, 5] = 0.0
+    omega = np.full(4, PARAMS.hover_omega)
+    for label, kw in (("ESO4 bandwidth", dict(channels=4)), ("ESO6 bandwidth", dict(channels=6)),
+                      ("ESO6 Kalman", dict(channels=6, method="kalman")),
+                      ("baseline (no disturbance states)", dict(extended=False))):
+        obs = ExtendedStateObserver(PARAMS, **kw)
+        t0 = time.perf_counter()
+        obs.gains(0.01, 0.0)
+        t_gain = time.perf_counter() - t0
+        obs.step(ys[0], omega, 0.01)
+        times = np.empty(n)
+        for k in range(n):
+            t0 = time.perf_counter()
+            obs.step(ys[k], omega, 0.01)
+            times[k] = time.perf_counter() - t0
+        rows.append(f"| {label} | {np.median(times) * 1e6:.1f} / {np.percentile(times, 99) * 1e6:.1f} | "
+                    f"{t_gain * 1e3:.1f} |")
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="20 s runs instead of the full scenarios")
+    parser.add_argument("--repeats", type=int, default=3, help="runs per case (default 3)")
+    parser.add_argument("--no-write", action="store_true", help="print only; leave docs/benchmarks.md alone")
+    args = parser.parse_args()
+    lines = [
+        "## Control components: MPC solve time, observer step",
+        "",
+        "`bench/bench_control.py`: the MPC timed on the QP sequences of closed-loop runs of the components",
+        "(no FMI; plant 1 ms RK4, observer 10 ms, MPC Ts = 50 ms holding its command): S1 (setpoint step from",
+        "rest: rotors and the tilt limit saturated for the first seconds, the worst case), S1 with a 10 s",
+        "minimum-jerk approach, S2 (helix). Parameter set table1, ESO4 + MPC mode 'model', OSQP",
+        "eps_abs = eps_rel = 1e-3 on the scaled QP, rho = 1, shifted warm start, no time limit.",
+        "OSQP time is OSQP's run time (update + solve); wall is the whole `Mpc.solve` call. Budget: 50 ms.",
+        f"Median over {args.repeats} runs of each per-run statistic; max is the largest of all runs.",
+        f"Machine: {machine()}.",
+        "",
+        *bench_mpc(args.quick, args.repeats),
+        "",
+        "Observer: one predict + correct at a 10 ms step (median and p99 of 20000 steps), and the gain",
+        "computation on a cache miss (new step size or linearisation yaw).",
+        "",
+        *bench_observer(2000 if args.quick else 20000),
+    ]
+    body = "\n".join(lines)
+    print(body)
+    if not args.no_write:
+        write_section("control", body)
+
+
+if __name__ == "__main__":
+    main()
