@@ -116,9 +116,10 @@ class MpcSettings:
     """Quadratic penalty ρ2 on the tilt slack, per rad²."""
     mode: str = "model"
     """Disturbance compensation: 'model', 'feedforward' or 'none'."""
-    eps_abs: float = 1e-4
-    """OSQP absolute tolerance (on the scaled QP: inputs w = dnu / omega_max², states in SI)."""
-    eps_rel: float = 1e-4
+    eps_abs: float = 1e-3
+    """OSQP absolute tolerance (on the scaled QP: inputs w = dnu / omega_max², states in SI). 1e-3 gave
+    the same S1/S2 errors as 1e-4 (to 0.1 mm) with 2.5 times fewer worst-case iterations."""
+    eps_rel: float = 1e-3
     """OSQP relative tolerance."""
     max_iter: int = 4000
     """OSQP iteration limit (reaching it gives MpcStatus.MAX_ITER and the safe command)."""
