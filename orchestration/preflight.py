@@ -38,7 +38,7 @@ from pathlib import Path
 
 from .errors import ScenarioError
 
-__all__ = ["Preflight", "Requirement", "elf_dynamic_info", "preflight", "report_lines"]
+__all__ = ["Preflight", "Requirement", "elf_dynamic_info", "inspect_lines", "preflight", "report_lines"]
 
 # Runs in the target interpreter (a subprocess): its paths, versions, and whether it compiles
 # the FMU's bundled sources. argv: FMU path, JSON list of requirement strings.
@@ -360,3 +360,8 @@ def report_lines(pf: Preflight) -> list[str]:
     lines += [f"      {line}" for line in pf.env_lines()] or ["      (no shared libpython found)"]
     lines += [f"    problem: {p}" for p in pf.problems]
     return lines
+
+
+def inspect_lines(fmu: str | Path, python: str | None = None) -> list[str]:
+    """:func:`report_lines` of :func:`preflight` (what ``uuv-cosim inspect`` appends)."""
+    return report_lines(preflight(fmu, python))

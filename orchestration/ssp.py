@@ -64,7 +64,8 @@ from .scenario import (
 )
 from .system import FMUInterface, System, Variable, build_system, load_interface
 
-__all__ = ["NS", "ExportedSSP", "export_ssp", "import_ssp", "read_units", "ssd_text"]
+__all__ = ["NS", "ExportedSSP", "add_cli", "cli_export", "export_ssp", "import_ssp", "is_ssp_path", "load_any",
+           "read_units", "ssd_text"]
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -785,3 +786,66 @@ def _bind(comp: ComponentSpec, itf: FMUInterface, name: str, typ: str, value: An
     if var.kind == "real" and not math.isfinite(value):
         raise ScenarioError(f"{where}: value {value!r} is not finite", file=file, component=comp.name, variable=name)
     comp.start_values[name] = value
+
+
+# --------------------------------------------------------------------------- command line
+
+def is_ssp_path(path: str | Path) -> bool:
+    """True for an ``.ssp`` archive, an ``.ssd`` file or a folder holding ``SystemStructure.ssd``."""
+    p = Path(path)
+    return p.suffix.lower() in (".ssp", ".ssd") or (p.is_dir() and (p / SSD_NAME).is_file())
+
+
+def load_any(path: str | Path, variant: str | None = None, **overrides: Any) -> Scenario:
+    """A scenario TOML file or an SSP (``.ssp``/``.ssd``/folder), with the overrides of ``load_scenario``.
+
+    Raises
+    ------
+    ScenarioError
+        As :func:`~orchestration.scenario.load_scenario` or :func:`import_ssp`; a variant given for an SSP.
+    """
+    from .scenario import load_scenario
+
+    if not is_ssp_path(path):
+        return load_scenario(path, variant, **overrides)
+    if variant is not None:
+        raise ScenarioError("an SSP has no variants; export the variant instead "
+                            "(uuv-cosim export-ssp SCENARIO --variant NAME)", file=str(path), variable=variant)
+    return import_ssp(path, **overrides)
+
+
+def add_cli(subparsers: Any) -> None:
+    """Add ``export-ssp`` to the ``uuv-cosim`` sub-command parsers (``argparse`` ``add_subparsers()`` result)."""
+    e = subparsers.add_parser("export-ssp", help="export a scenario (with a variant) as an SSP 1.0 archive")
+    e.add_argument("scenario", type=Path)
+    e.add_argument("--variant", help="apply a [variants.NAME] table first")
+    e.add_argument("--step", type=float, help="base communication step, s")
+    e.add_argument("--stop", type=float, help="stop time, s")
+    e.add_argument("--seed", type=int)
+    e.add_argument("--set", action="append", default=[], metavar="COMP.VAR=VALUE", help="start value (repeatable)")
+    e.add_argument("--out", type=Path, help="the .ssp file (default results/<scenario>[_<variant>].ssp)")
+    e.add_argument("--ssv", action="store_true", help="parameter values in resources/<component>.ssv files")
+    e.add_argument("--parameter-set", default="default", help="name of the parameter sets (default: default)")
+    e.add_argument("--osp", type=Path, metavar="DIR",
+                   help="also write DIR/OspSystemStructure.xml (libcosim) with the FMUs copied beside it")
+    e.set_defaults(handler=cli_export)
+
+
+def cli_export(args: Any) -> int:
+    """Handler of ``uuv-cosim export-ssp``; prints what was written, returns the exit status (0)."""
+    from .osp import export_osp
+    from .scenario import load_scenario, parse_assignment
+
+    set_values = dict(parse_assignment(s) for s in args.set)
+    sc = load_scenario(args.scenario, variant=args.variant, set_values=set_values, step=args.step, stop=args.stop,
+                       seed=args.seed)
+    system = build_system(sc, emit_warnings=False)
+    out = args.out or Path("results") / (args.scenario.stem + (f"_{args.variant}" if args.variant else "") + ".ssp")
+    exported = export_ssp(system, out, parameter_set=args.parameter_set, parameter_files=args.ssv)
+    print(f"{sc.name}: {len(system.instances)} components, {len(system.connections)} connections, step "
+          f"{sc.simulation.step:g} s, {sc.simulation.start:g}..{sc.simulation.stop:g} s -> {exported.path}")
+    print(f"  parameter set '{exported.parameter_set}' (ecos: --parameterSet {exported.parameter_set}); "
+          "libcosim applies it by default")
+    if args.osp is not None:
+        print(f"  OSP system structure -> {export_osp(system, args.osp, copy_fmus=True)}")
+    return 0

@@ -241,3 +241,28 @@ def test_osp_export_is_valid_for_libcosims_schema(scenario, tmp_path):
     order = [c.tag.split("}")[1] for c in root]
     assert order == ["StartTime", "EndTime", "BaseStepSize", "Algorithm", "Simulators", "Connections"]
     assert os.path.isabs(sims["sink"].get("source")) is False
+
+
+def test_cli_export_and_load_any(tmp_path, capsys):
+    import argparse
+
+    from orchestration.ssp import add_cli, load_any
+
+    _fmu(tmp_path / "Source.fmu", SOURCE_MD)
+    _fmu(tmp_path / "Sink.fmu", SINK_MD)
+    toml = tmp_path / "s.toml"
+    toml.write_text('[simulation]\nstop = 1.0\nstep = 0.1\n[components.source]\nfmu = "Source.fmu"\n'
+                    '[components.sink]\nfmu = "Sink.fmu"\n[[connections]]\nfrom = "source.y[1:2]"\nto = "sink.u[1:2]"\n'
+                    '[variants.fast]\nsimulation = { step = 0.05 }\n')
+    parser = argparse.ArgumentParser()
+    add_cli(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["export-ssp", str(toml), "--variant", "fast", "--set", "source.k=3",
+                              "--out", str(tmp_path / "o.ssp"), "--osp", str(tmp_path / "osp")])
+    assert args.handler(args) == 0
+    assert str(tmp_path / "o.ssp") in capsys.readouterr().out
+    assert (tmp_path / "osp" / "OspSystemStructure.xml").is_file() and (tmp_path / "osp" / "Sink.fmu").is_file()
+    back = load_any(tmp_path / "o.ssp")
+    assert back.simulation.step == 0.05 and back.components["source"].start_values == {"k": 3.0}
+    assert load_any(toml, "fast").simulation.step == 0.05
+    with pytest.raises(ScenarioError, match="an SSP has no variants"):
+        load_any(tmp_path / "o.ssp", "fast")
