@@ -279,3 +279,63 @@ def test_missing_step_and_unknown_connector_are_clear_errors(ssp_folder, tmp_pat
                    .replace('<ssd:Connector name="u" kind="input">', '<ssd:Connector name="uu" kind="input">'))
     with pytest.raises(ScenarioError, match=r"connector 'uu' is not a variable.*did you mean 'u'"):
         import_ssp(bad, step=H)
+
+
+MULTIRATE = """
+[simulation]
+stop = 0.4
+step = 0.01
+algorithm = "jacobi"
+[components.sine]
+fmu = "{sine}"
+step_multiple = 5
+start_values = {{ frequency = 2.0 }}
+[components.integrator]
+fmu = "{integrator}"
+[[connections]]
+from = "sine.y"
+to = "integrator.u"
+"""
+
+
+def test_multirate_semantics_of_libcosim_and_of_our_jacobi_master(c_fmus, tmp_path):
+    """A slow source (every m = 5 base steps) feeding a fast integrator, in libcosim and in our Jacobi master.
+
+    libcosim (``fixed_step_algorithm``: a connection is transferred when the step counter is a
+    multiple of lcm(m_source, m_target)) shows the slow output ``y(t_j + m h)`` from ``t_j + m h``
+    on: the integrator's input over ``[t_k, t_k+1]`` is ``y(m floor(k / m) h)``. Our master shows it
+    from the next base step (``t_j + h``): the input is ``y(m ceil(k / m) h)``. Both recurrences are
+    checked exactly; they are different semantics, so multi-rate runs are compared with libcosim
+    only after accounting for this.
+    """
+    import subprocess
+    import sys
+
+    from orchestration import load_scenario
+    from orchestration.ssp import export_ssp
+
+    toml = tmp_path / "mr.toml"
+    toml.write_text(MULTIRATE.format(sine=c_fmus["Sine"], integrator=c_fmus["Integrator"]))
+    sc = load_scenario(toml)
+    ssp = export_ssp(sc, tmp_path / "mr.ssp")
+    n, m = 40, 5
+    y = np.sin(2.0 * np.arange(n + 1) * H)
+
+    def integrate(u: np.ndarray) -> np.ndarray:
+        x = np.zeros(n + 1)
+        for k in range(n):
+            x[k + 1] = x[k] + 1.0 * u[k] * H
+        return x
+
+    k = np.arange(n)
+    ours = run(sc, raise_on_fault=True, slave_factory=_slaves)
+    np.testing.assert_allclose(ours["integrator.x"], integrate(y[m * np.ceil(k / m).astype(int)]), rtol=0, atol=1e-14)
+
+    out = tmp_path / "lc.csv"
+    res = subprocess.run([sys.executable, str(HERE / "interop_runners" / "run_libcosim.py"), str(ssp.path), repr(H),
+                          "0.4", str(out), "sine.y", "integrator.x"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    lc = np.genfromtxt(out, delimiter=",", names=True, deletechars="")
+    np.testing.assert_allclose(lc["integrator.x"], integrate(y[m * (k // m)]), rtol=0, atol=1e-14)
+    # the two differ by far more than rounding
+    assert np.max(np.abs(lc["integrator.x"] - ours["integrator.x"])) > 1e-3

@@ -5,8 +5,9 @@ usage: python run_libcosim.py CONFIG STEP STOP OUT.csv comp.var [comp.var ...]
 CONFIG is an ``.ssp`` archive, an ``.ssd`` file, a folder holding ``SystemStructure.ssd`` or an
 ``OspSystemStructure.xml``. The base step (s) is passed to libcosim explicitly (it overrides the
 OSP annotation). A time-series observer records every named Real variable at every
-communication point from ``t = 0`` (after initialisation, step 0) to STOP; the CSV has a header
-``time,comp.var,...`` and one row per point. Runs in its own process (started by the tests)
+communication point from ``t = 0`` (after initialisation, step 0) to STOP (a simulator with a
+step size hint of ``m`` base steps is sampled every ``m`` steps and held in between); the CSV has a
+header ``time,comp.var,...`` and one row per base step. Runs in its own process (started by the tests)
 so that the FMUs' environment and any crash of the native library stay outside pytest.
 Exit status 0 on success, 3 when libcosim reports a failure.
 """
@@ -71,15 +72,21 @@ def main(argv: list[str]) -> int:
         print(f"libcosim failed: {execution.status()}", file=sys.stderr)
         return 3
     columns = []
-    times: list[float] = []
     for index, vr in refs:
-        t_ns, steps, values = _samples(observer, index, vr, n_steps + 1)
-        if steps != list(range(n_steps + 1)):
+        _t_ns, steps, values = _samples(observer, index, vr, n_steps + 1)
+        if not steps or steps[0] != 0 or steps != sorted(steps) or steps[-1] != n_steps:
             print(f"libcosim returned steps {steps[:3]}...{steps[-3:]} for {index}:{vr}, expected 0..{n_steps}",
                   file=sys.stderr)
             return 3
-        times = [t / NS_PER_S for t in t_ns]
-        columns.append(values)
+        # a simulator with a step size hint of m base steps is sampled every m steps; between its
+        # samples its output is held: fill every base step with the last sample at or before it
+        at = dict(zip(steps, values, strict=True))
+        column, last = [], values[0]
+        for k in range(n_steps + 1):
+            last = at.get(k, last)
+            column.append(last)
+        columns.append(column)
+    times = [k * step_ns / NS_PER_S for k in range(n_steps + 1)]
     with open(out, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["time", *names])
