@@ -104,6 +104,17 @@ def _noop() -> None:
     return None
 
 
+def _status_function(f: Any, hold_gil: bool) -> Any:
+    """The C function ``f`` with an ``int`` (FMI status) result and ``f``'s argument types.
+
+    fmpy declares some FMI 1.0 functions (``fmiDoStep``, ``fmiInitializeSlave``) as returning a
+    string, which would hide their status; this prototype reads it. With ``hold_gil`` the call
+    keeps Python's GIL (``PYFUNCTYPE``) instead of releasing it (``CFUNCTYPE``).
+    """
+    proto = (ctypes.PYFUNCTYPE if hold_gil else ctypes.CFUNCTYPE)(ctypes.c_int, *f.argtypes)
+    return proto(ctypes.cast(f, ctypes.c_void_p).value)
+
+
 def _fast_get(fget: Any, c: Any, vr: Any, n: int, ptr: Any, fail: Any, name: str, out_list: Any,
               general: Any) -> Any:
     """A get with everything bound (one direct Real group); see FMUSlave._get_general."""
@@ -254,12 +265,10 @@ class FMUSlave:
         self._read_names: list[str] = []
         f = self._fmu._functions
         self._c = None
+        self._do_step_raw = _status_function(f[f"fmi{self._version}DoStep"], self.hold_gil)
         if self._version == "3":
-            self._do_step_raw = f["fmi3DoStep"]
             self._ev = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), c_double())
             self._ev_refs = tuple(byref(x) for x in self._ev)
-        else:
-            self._do_step_raw = f[f"fmi{self._version}DoStep"]
 
     # ------------------------------------------------------------------ construction
 
@@ -335,8 +344,11 @@ class FMUSlave:
             call = f"fmi{v}Set (start values)"
             self.set_values([sv.variable for sv in start_values], [sv.value for sv in start_values])
             if v == "1":
-                call = "fmiInitializeSlave"
-                fmu.initialize(tStart=start, stopTime=stop)
+                call = "fmi1InitializeSlave"
+                init = _status_function(fmu._functions["fmi1InitializeSlave"], self.hold_gil)
+                st = init(self._c, start, 1, stop)
+                if st > 1:
+                    raise self._fail(call, status=st, time=start)
             elif v == "2":
                 call = "fmi2EnterInitializationMode"
                 fmu.enterInitializationMode()
@@ -412,9 +424,9 @@ class FMUSlave:
                 raise FMUCallError(component=self.name, call=name, time=None, status=None,
                                    reason="is not exported by the FMU")
             if prefix == "Get":
-                g.fget = f[name]
+                g.fget = _status_function(f[name], self.hold_gil)
             else:
-                g.fset = f[name]
+                g.fset = _status_function(f[name], self.hold_gil)
             groups.append(g)
         return groups
 
@@ -459,14 +471,6 @@ class FMUSlave:
         if self._c:
             self._install_fast_paths()
 
-    def _native(self, f: Any) -> Any:
-        """``f`` called without releasing the GIL (for FMUs that run Python themselves), else ``f``."""
-        if not self.hold_gil:
-            return f
-        proto = ctypes.PYFUNCTYPE(f.restype, *f.argtypes)
-        g = proto(ctypes.cast(f, ctypes.c_void_p).value)
-        return g
-
     def _install_fast_paths(self) -> None:
         """Per-instance closures for the common case: FMI 1/2, one direct Real group per direction.
 
@@ -477,7 +481,7 @@ class FMUSlave:
             return
         c = self._c
         fail = self._fail
-        do_step = self._native(self._do_step_raw)
+        do_step = self._do_step_raw
         call = f"fmi{self._version}DoStep"
 
         def step(t: float, h: float) -> None:
@@ -489,13 +493,13 @@ class FMUSlave:
         self.step = step  # type: ignore[method-assign]
         if len(self._reads) == 1 and self._reads[0].direct:
             g = self._reads[0]
-            self.get = _fast_get(self._native(g.fget), c, g.vr, g.n, g.ptr_out, fail, self._fname_get[0],
+            self.get = _fast_get(g.fget, c, g.vr, g.n, g.ptr_out, fail, self._fname_get[0],
                                  self._out.tolist if self._check_finite else None, self._get_general)
         elif not self._reads:
             self.get = _noop  # type: ignore[method-assign]
         if len(self._writes) == 1 and self._writes[0].direct:
             g = self._writes[0]
-            self.set = _fast_set(self._native(g.fset), c, g.vr, g.n, g.ptr_in, fail, self._fname_set[0])
+            self.set = _fast_set(g.fset, c, g.vr, g.n, g.ptr_in, fail, self._fname_set[0])
         elif not self._writes:
             self.set = _noop  # type: ignore[method-assign]
 
