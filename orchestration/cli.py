@@ -14,6 +14,7 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import warnings
 from collections.abc import Sequence
@@ -26,6 +27,8 @@ from .system import build_system, compress_names, load_interface
 __all__ = ["main"]
 
 EXIT_OK, EXIT_FAULT, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
+# modules of the package that add sub-commands through add_cli(subparsers) (handler in the defaults)
+PLUGINS = ("compare", "ssp", "sweep")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -50,7 +53,24 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("path", type=Path)
     v.add_argument("--variant")
     v.add_argument("--strict", action="store_true", help="FMU: fail on any problem fmpy's validator reports")
+    for name in PLUGINS:
+        try:
+            module = importlib.import_module(f"{__package__}.{name}")
+        except ImportError:  # an optional dependency of that command is missing
+            continue
+        add = getattr(module, "add_cli", None)
+        if add is not None:
+            add(sub)
     return p
+
+
+def _load(path: Path, variant: str | None, **overrides):
+    """A scenario TOML file, or an SSP when the interop module is present."""
+    try:
+        from .ssp import load_any
+    except ImportError:
+        return load_scenario(path, variant=variant, **overrides)
+    return load_any(path, variant, **overrides)
 
 
 def _inspect(path: Path) -> int:
@@ -69,6 +89,15 @@ def _inspect(path: Path) -> int:
     for out, deps in itf.dependencies.items():
         if deps:
             print(f"  {out} depends on {', '.join(compress_names(sorted(deps)))}")
+    try:
+        from .preflight import inspect_lines
+    except ImportError:
+        return EXIT_OK
+    try:
+        lines = inspect_lines(path)
+    except Exception as exc:  # the run-time report is extra information; the table above stands
+        lines = [f"  run time: not determined ({type(exc).__name__}: {exc})"]
+    print("\n".join(lines))
     return EXIT_OK
 
 
@@ -84,7 +113,7 @@ def _validate(path: Path, variant: str | None, strict: bool = False) -> int:
               f"{len(itf.names('output'))} outputs, {len(itf.names('parameter'))} parameters"
               + ("" if itf.declares_dependencies else "; output dependencies not declared (feedthrough assumed)"))
         return EXIT_INVALID if problems and strict else EXIT_OK
-    sc = load_scenario(path, variant=variant)
+    sc = _load(path, variant)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ScenarioWarning)
         system = build_system(sc, emit_warnings=False)
@@ -108,8 +137,8 @@ def _run(args: argparse.Namespace) -> int:
         if not eq or not comp or not fmu:
             raise ScenarioError(f"--replace expects COMP=FMU, got '{item}'", variable=item)
         replace[comp.strip()] = fmu.strip()
-    sc = load_scenario(args.scenario, variant=args.variant, set_values=set_values, replace=replace, step=args.step,
-                       stop=args.stop, algorithm=args.algorithm, seed=args.seed)
+    sc = _load(args.scenario, args.variant, set_values=set_values, replace=replace, step=args.step,
+               stop=args.stop, algorithm=args.algorithm, seed=args.seed)
     system = build_system(sc)
     out = args.out
     if out is None:
@@ -136,7 +165,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _inspect(args.fmu)
         if args.command == "validate":
             return _validate(args.path, args.variant, args.strict)
-        return _run(args)
+        if args.command == "run":
+            return _run(args)
+        return int(args.handler(args))
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID
