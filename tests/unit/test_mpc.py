@@ -285,3 +285,35 @@ def test_bad_settings_and_inputs_are_named():
         Mpc(PARAMS, horizn=10)
     with pytest.raises(InputError, match="'dhat'"):
         Mpc(PARAMS, horizon=5).solve(np.zeros(12), np.zeros(4), ZERO4, ZERO4, ZERO4)
+
+
+def test_reference_preview_is_tracked_exactly_when_consistent():
+    """On a constant-acceleration reference the targets are a trajectory of the linear model: zero cost.
+
+    Starting on it (position, velocity, the tilt that gives the acceleration), the optimal plan is the
+    target input at every stage and the predicted states follow p + v t + a t²/2 at t = k Ts.
+    """
+    psi = 0.3
+    pos = np.array([1.0, -1.0, -2.0, psi])
+    vel = np.array([0.1, 0.05, -0.05, 0.0])
+    acc = np.array([0.02, -0.03, 0.01, 0.0])
+    _, _, _, model = _zoh(psi, 0.05)
+    tilt = np.linalg.solve(model.A[6:8, 3:5], acc[0:2])
+    u_ss = np.linalg.solve(model.B[8:12], np.array([acc[2], 0.0, 0.0, 0.0]) - model.A[8:12, 3:5] @ tilt)
+    x0 = np.concatenate([pos[0:3], tilt, [psi], vel[0:3], np.zeros(3)])
+    mpc = _tight(horizon=20)
+    res = mpc.solve(x0, np.zeros(6), pos, vel, acc)
+    assert res.status == MpcStatus.SOLVED
+    np.testing.assert_allclose(res.plan, np.tile(u_ss, (20, 1)), atol=1e-6 * np.abs(u_ss).max() + 1e-9)
+    st = mpc.structure(0.05, psi)
+    xs = st.last_z[: st.nxv].reshape(21, 12)
+    t = np.arange(21)[:, None] * 0.05
+    np.testing.assert_allclose(xs[:, 0:3], pos[0:3] + vel[0:3] * t + 0.5 * acc[0:3] * t * t, atol=1e-8)
+    np.testing.assert_allclose(xs[:, 6:9], vel[0:3] + acc[0:3] * t, atol=1e-8)
+    # the same reference given as an explicit preview gives the same command
+    tk = t[:, 0]
+    preview = (pos + np.outer(tk, vel) + 0.5 * np.outer(tk * tk, acc), vel + np.outer(tk, acc), np.tile(acc, (21, 1)))
+    res2 = _tight(horizon=20).solve(x0, np.zeros(6), pos, vel, acc, preview=preview)
+    np.testing.assert_allclose(res2.nu, res.nu, atol=1e-6)
+    with pytest.raises(InputError, match="preview 'pos'"):
+        mpc.solve(x0, np.zeros(6), pos, vel, acc, preview=(preview[0][:5], preview[1], preview[2]))
