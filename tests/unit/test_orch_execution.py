@@ -92,3 +92,12 @@ def test_recorder_is_preallocated_and_round_trips_csv(tmp_path):
     back = np.loadtxt(csv_path, delimiter=",", skiprows=1)
     np.testing.assert_array_equal(back[:, 1], np.pi * np.arange(6) + 1e-17 * np.arange(6))
     assert json.loads(units_path.read_text()) == {"time": "s", "src.y": ""}
+
+
+def test_progress_bar_on_request_and_not_by_default(capsys):
+    system, kinds = build({"src": ("src", {}, 1)}, [], stop=20.0)  # 200 steps
+    Execution(system, slave_factory=factory_for(kinds, {})).run()
+    assert "step" not in capsys.readouterr().err
+    Execution(system, slave_factory=factory_for(kinds, {}), progress=True).run()
+    err = capsys.readouterr().err
+    assert "step" in err and "200" in err

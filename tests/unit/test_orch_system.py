@@ -184,3 +184,17 @@ def test_recording_patterns():
 
 def test_compress_names():
     assert compress_names(["x[1]", "x[2]", "x[3]", "y", "z[2]", "z[4]"]) == ["x[1:3]", "y", "z[2]", "z[4]"]
+
+
+def test_seed_is_bound_to_parameters_unless_given_explicitly():
+    dist = interface("Dist", [var("seed", 0, "parameter", "Integer"), var("f", 1, "output")])
+    comps = {"d1": {"fmu": "d.fmu"}, "d2": {"fmu": "d.fmu", "start_values": {"seed": 99}}}
+    sc = parse_scenario({"simulation": {"stop": 1.0, "step": 0.1, "seed": 7, "seed_to": ["d1.seed", "d2.seed"]},
+                         "components": comps}, FILE)
+    system = build_system(sc, {"d1": dist, "d2": dist}, emit_warnings=False)
+    assert [(sv.variable.name, sv.value) for sv in system.instances["d1"].start_values] == [("seed", 7)]
+    assert [(sv.variable.name, sv.value) for sv in system.instances["d2"].start_values] == [("seed", 99)]
+    sc.simulation.seed_to = ["d1.sed"]
+    with pytest.raises(ScenarioError) as info:
+        build_system(sc, {"d1": dist, "d2": dist}, emit_warnings=False)
+    assert "seed" in info.value.suggestions
