@@ -18,7 +18,6 @@ same order as the C code; only ``cos`` may differ by an ulp between numpy and th
 
 from __future__ import annotations
 
-import ctypes
 import shutil
 import subprocess
 import zipfile
@@ -157,21 +156,6 @@ SYSTEM_BINDING = """
 H, STOP = 0.01, 1.0
 
 
-def _slaves(name, instance, fmu):
-    """The orchestrator's default slave, with the FMI 1.0 doStep status read as an integer.
-
-    fmpy 0.3.32 declares ``fmi1DoStep``'s result as ``fmi1String`` (``c_char_p``), so the raw
-    function the orchestrator calls returns None for fmiOK; until ``orchestration/slave.py``
-    sets ``restype = c_int`` for FMI 1.0 (reported), the test sets it on the slave it creates.
-    """
-    from orchestration.slave import FMUSlave
-
-    slave = FMUSlave(name, fmu, instance.interface)
-    if instance.interface.fmi_version.startswith("1") and slave._do_step_raw.restype is not ctypes.c_int:
-        slave._do_step_raw.restype = ctypes.c_int
-    return slave
-
-
 def _compile(source: Path, out: Path, headers: Path) -> None:
     res = subprocess.run(["gcc", "-Wall", "-Werror", "-O2", "-shared", "-fPIC", "-I", str(headers), "-o", str(out),
                           str(source), "-lm"], capture_output=True, text=True)
@@ -245,7 +229,7 @@ def test_hand_written_ssp_runs_with_its_parameter_bindings(ssp_folder, tmp_path,
     assert sc.components["sine"].start_values == {"amplitude": 0.5, "frequency": 2.0, "harmonic": 3,
                                                   "inverted": True, "shape": "cos"}
     assert sc.components["integrator"].start_values == {"x0": 0.25, "gain": 4.0}
-    result = run(sc, raise_on_fault=True, slave_factory=_slaves)
+    result = run(sc, raise_on_fault=True)
     n = round(STOP / H)
     y, x = _expected(n, H, gauss_seidel=False)
     np.testing.assert_allclose(result.time, np.arange(n + 1) * H, rtol=0, atol=1e-15)
@@ -259,7 +243,7 @@ def test_hand_written_ssp_runs_with_its_parameter_bindings(ssp_folder, tmp_path,
 def test_scenario_options_apply_on_top_of_the_ssp(ssp_folder):
     sc = import_ssp(ssp_folder, step=2 * H, algorithm="gauss-seidel", stop=0.5,
                     set_values={"integrator.gain": 4.0, "sine.harmonic": 3}, recording=["integrator.x"])
-    result = run(sc, raise_on_fault=True, slave_factory=_slaves)
+    result = run(sc, raise_on_fault=True)
     n = round(0.5 / (2 * H))
     _, x = _expected(n, 2 * H, gauss_seidel=True)
     assert list(result.signals) == ["integrator.x"]
@@ -328,7 +312,7 @@ def test_multirate_semantics_of_libcosim_and_of_our_jacobi_master(c_fmus, tmp_pa
         return x
 
     k = np.arange(n)
-    ours = run(sc, raise_on_fault=True, slave_factory=_slaves)
+    ours = run(sc, raise_on_fault=True)
     np.testing.assert_allclose(ours["integrator.x"], integrate(y[m * np.ceil(k / m).astype(int)]), rtol=0, atol=1e-14)
 
     out = tmp_path / "lc.csv"

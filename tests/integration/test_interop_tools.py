@@ -133,6 +133,17 @@ def test_exported_ssp_runs_in_ecospy_like_our_jacobi_run(exported, ours):
     print(f"ecos vs orchestrator (Jacobi, h={H}): max |difference| {worst:.3g}")
 
 
+def test_round_trip_export_then_import_gives_the_same_results(exported, ours):
+    from orchestration.ssp import import_ssp
+
+    back = run(import_ssp(exported.ssp.path), raise_on_fault=True)
+    assert back.system.scenario.simulation == exported.sc.simulation
+    assert list(back.signals) == list(ours.signals)
+    # same FMUs, same start values (exact doubles through the XML), same master: identical numbers
+    for name, values in ours.signals.items():
+        np.testing.assert_array_equal(back[name], values, err_msg=name)
+
+
 def test_osp_system_structure_runs_in_libcosim(exported, ours):
     from orchestration.osp import export_osp
 

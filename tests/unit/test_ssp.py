@@ -110,6 +110,16 @@ def test_exported_ssd_and_ssv_are_valid_ssp_1_0(scenario, tmp_path, parameter_fi
             assert not [n for n in names if n.endswith(".ssv")]
 
 
+def test_fmpys_ssd_reader_reads_our_export(scenario, tmp_path):
+    from fmpy.ssp.ssd import read_ssd
+
+    out = export_ssp(scenario, tmp_path / "x.ssp")
+    ssd = read_ssd(str(out.path))  # a second parser, which also validates against the schema
+    assert [e.name for e in ssd.system.elements] == ["source", "sink"]
+    assert [(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections] == \
+        [("source", "y[1]", "sink", "u[1]")]
+
+
 def test_export_writes_types_units_bindings_and_osp_annotations(scenario, tmp_path):
     out = export_ssp(scenario, tmp_path / "x.ssp")
     root = ET.fromstring(out.ssd)
