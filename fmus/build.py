@@ -67,6 +67,10 @@ def register(spec: FmuSpec) -> FmuSpec:
 
 register(FmuSpec("UUVPlant", "plant", "uuvcosim_plant"))
 register(FmuSpec("Disturbance", "disturbance", "uuvcosim_disturbance"))
+register(FmuSpec("Observer", "observer", "uuvcosim_observer"))
+register(FmuSpec("Reference", "reference", "uuvcosim_reference"))
+register(FmuSpec("MPC", "mpc", "uuvcosim_mpc"))
+register(FmuSpec("PID", "pid", "uuvcosim_pid"))
 
 
 def _bundle_files(spec: FmuSpec) -> list[tuple[str, Path]]:

@@ -1,0 +1,304 @@
+"""MPC FMU adapter: :class:`components.mpc.Mpc` behind FMI 2.0 co-simulation (the controller interface).
+
+Interface (DESIGN.md section 5), structured names 1-based:
+
+- inputs ``xhat[1..12]`` (state estimate, order ``x y z phi theta psi u v w p q r``), ``dhat[1..6]``
+  (lumped accelerations on u' v' w' p' q' r', m/s² and rad/s²), ``ref_pos[1..4]``, ``ref_vel[1..4]``,
+  ``ref_acc[1..4]`` (reference x, y, z, psi and its first two time derivatives);
+- output ``omega[1..4]``, the rotor speed command (rad/s, within ±omega_max);
+- diagnostics ``solve_time`` (s, OSQP run time of the command in use), ``wall_time`` (s, whole call),
+  ``iterations`` (Integer, OSQP iterations), ``status`` (Integer, below) and ``solve_count``
+  (Integer, QP solves so far).
+
+``status`` codes (:class:`components.mpc.MpcStatus`): 0 solved; 1 solved to relaxed tolerances (used);
+2 iteration limit, 3 time limit, 4 infeasible, 5 solver error or non-finite solution, 6 non-finite input:
+for 2-6 the command is the safe one (the last accepted plan shifted by the solves since, hover once it
+runs out). A solver failure never fails ``doStep``; -1 only before the end of initialisation.
+
+Parameters: the vehicle parameters of the nominal model (every field of
+:class:`components.params.VehicleParams` under its own name, with ``parameter_set``: the rule of the
+UUVPlant FMU), ``Ts`` (s, nominal MPC step), ``solve_every`` (Integer), ``horizon`` (Integer),
+``Q[1..12]``, ``R[1..4]``, ``tilt_constraint`` (Boolean), ``tilt_limit`` (rad), ``slack_linear``,
+``slack_quadratic``, ``mode`` ('model', 'feedforward' or 'none'), ``yaw_tolerance`` (rad), and
+the OSQP settings ``osqp_eps_abs``, ``osqp_eps_rel``, ``osqp_max_iter`` (Integer), ``osqp_time_limit``
+(s, 0 = none), ``osqp_polishing`` (Boolean), ``osqp_rho``, ``osqp_alpha``, ``osqp_adaptive_rho_interval``
+(Integer); meanings and defaults are those of the :class:`components.mpc.MpcSettings` field of the
+same name without the ``osqp_`` prefix (which keeps the solver's ``rho`` apart from the water density).
+
+Step size and multi-rate: the QP follows the communication step h given to ``doStep`` (a new step
+size builds and caches a new QP). Each ``doStep`` is one call of :meth:`components.mpc.Mpc.step`:
+the MPC solves every ``n``-th call and holds its command in between, the MPC step being n·h, with
+n = ``solve_every`` when >= 1 and n = max(1, round(Ts / h)) when ``solve_every = 0`` (the default).
+So either the master calls the FMU every base step h and it re-solves every n-th step (``Ts`` or
+``solve_every``), or the master calls it with a step multiple k (h = k·h_base) and it solves at
+every call, discretised at k·h_base (then Ts = k·h_base gives n = 1).
+
+Timing (designed for the Gauss-Seidel master; the same as :func:`components.closed_loop.simulate`):
+
+- ``doStep(t, h)`` reads its inputs as the estimate and the reference at the *end* of the step, t + h
+  (under Gauss-Seidel the observer and the reference FMU have just stepped to t + h), and outputs the
+  command the plant applies from t + h on. Every output therefore depends directly on every input
+  (declared in ``ModelStructure/Outputs``): a Gauss-Seidel master orders the MPC after the observer
+  and the reference and before the plant's next step, with no delay. Under a Jacobi master the
+  inputs are those of t and the command is one step late.
+- Initial point: after exitInitializationMode the outputs are the first command (call 0, the QP for
+  the nominal ``Ts`` since the step size is not known yet), computed from the inputs present then and,
+  until the first ``doStep``, computed afresh (from a new controller, so that the result does not
+  depend on how often the host set the inputs) whenever the outputs are read after the inputs changed.
+  ``doStep`` number j (0-based) is call j + 1. With ``Ts`` = n·h this is exactly the sequence of calls
+  of :func:`components.closed_loop.simulate`; otherwise the first command used the QP for ``Ts`` and a
+  warning says so at the first step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
+
+from . import _ports
+from ._ports import INPUT, OUTPUT, PARAMETER
+
+_params = _ports.component("params")
+_mpc = _ports.component("mpc")
+_errors = _ports.component("errors")
+
+__all__ = ["MPC"]
+
+STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
+STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+DHAT_UNITS = ("m/s2",) * 3 + ("rad/s2",) * 3
+DHAT_NAMES = ("u'", "v'", "w'", "p'", "q'", "r'")
+AXES = ("x", "y", "z", "psi")
+# (unit, description) of every VehicleParams field (the same table as fmus/plant.py: each FMU bundles only its
+# own adapter module, so the table cannot be imported from there)
+VEHICLE_PORTS: dict[str, tuple[str, str]] = {
+    "m": ("kg", "Mass"),
+    "l": ("m", "Arm length from the centre of gravity to each rotor"),
+    "g": ("m/s2", "Gravitational acceleration"),
+    "Jxx": ("kg.m2", "Moment of inertia about x_b"),
+    "Jyy": ("kg.m2", "Moment of inertia about y_b"),
+    "Jzz": ("kg.m2", "Moment of inertia about z_b"),
+    "Jrw": ("kg.m2", "Moment of inertia of one rotor about its axis"),
+    "Kf": ("N.s2/rad2", "Thrust constant: rotor thrust = Kf Omega |Omega|"),
+    "Km": ("N.m.s2/rad2", "Drag-moment constant: rotor reaction moment = Km Omega |Omega|"),
+    "rho": ("kg/m3", "Water density"),
+    "V": ("m3", "Displaced volume"),
+    "x_b": ("m", "Centre of buoyancy along x_b, from the centre of gravity"),
+    "y_b": ("m", "Centre of buoyancy along y_b, from the centre of gravity"),
+    "z_b": ("m", "Centre of buoyancy along z_b, from the centre of gravity (positive: above)"),
+    "omega_max": ("rad/s", "Rotor speed limit: commands within [-omega_max, omega_max]"),
+}
+OSQP_SETTINGS = ("eps_abs", "eps_rel", "max_iter", "time_limit", "polishing", "rho", "alpha", "adaptive_rho_interval")
+"""MpcSettings fields that are FMU parameters ``osqp_<field>``."""
+NOT_STARTED = -1
+"""``status`` before the end of initialisation (no command computed yet)."""
+
+
+def declare_controller_ports(slave: _ports.PortSlave) -> tuple[slice, slice]:
+    """The inputs of DESIGN.md section 5's controller interface and ``omega[1..4]``; (inputs, omega) slices."""
+    xhat = slave.add_vector("xhat", 12, INPUT, STATE_UNITS,
+                            "Estimate of state {i} (x y z phi theta psi u v w p q r) at the end of the step")
+    for i in range(6):
+        slave.add_real(f"dhat[{i + 1}]", INPUT, DHAT_UNITS[i], f"Lumped disturbance acceleration on {DHAT_NAMES[i]}")
+    slave.add_vector("ref_pos", 4, INPUT, ("m", "m", "m", "rad"),
+                     "Reference {i} of (x, y, z, psi) at the end of the step")
+    slave.add_vector("ref_vel", 4, INPUT, ("m/s", "m/s", "m/s", "rad/s"),
+                     "Time derivative of reference {i} of (x, y, z, psi)")
+    acc = slave.add_vector("ref_acc", 4, INPUT, ("m/s2", "m/s2", "m/s2", "rad/s2"),
+                           "Second time derivative of reference {i} of (x, y, z, psi)")
+    omega = slave.add_vector("omega", 4, OUTPUT, "rad/s",
+                             "Speed command of rotor {i}, applied from the end of the step on")
+    return slice(xhat.start, acc.stop), omega
+
+
+class MPC(_ports.PortSlave):
+    """Linear MPC on OSQP as an FMI 2.0 co-simulation slave (see the module docstring)."""
+
+    description = "Linear MPC of the UUV on OSQP, controller interface (uuv-cosim DESIGN.md sections 4-5)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        vehicle = _params.VehicleParams()
+        fields = [f.name for f in dataclasses.fields(vehicle)]
+        missing = set(fields) - set(VEHICLE_PORTS)
+        if missing:
+            raise ValueError(f"MPC: no unit/description for VehicleParams fields {sorted(missing)}")
+        s = _mpc.MpcSettings()
+        self._in, self._omega = declare_controller_ports(self)
+        inputs = [p.name for p in self.ports if p.causality == INPUT]
+        self._solve_time = self.add_real("solve_time", OUTPUT, "s", "OSQP run time of the command in use")
+        self._wall_time = self.add_real("wall_time", OUTPUT, "s", "Wall time of the controller call of the command "
+                                        "in use (targets, update, solve)")
+        self.add_other("iterations", "Integer", OUTPUT, "OSQP iterations of the command in use (no unit: Integer)", 0)
+        self.add_other("status", "Integer", OUTPUT,
+                       "Outcome of the solve of the command in use: 0 solved, 1 solved inaccurate, 2 iteration limit, "
+                       "3 time limit, 4 infeasible, 5 solver error, 6 non-finite input (2-6: safe command), "
+                       "-1 not yet initialised (no unit: Integer)", NOT_STARTED)
+        self.add_other("solve_count", "Integer", OUTPUT, "Number of QP solves so far (no unit: Integer)", 0)
+
+        for name in fields:
+            unit, text = VEHICLE_PORTS[name]
+            self.add_real(name, PARAMETER, unit, f"Nominal model: {text} (overrides parameter_set when set)",
+                          getattr(vehicle, name))
+        self.add_other("parameter_set", "String", PARAMETER,
+                       "Named vehicle parameter set of the nominal model, 'table1' or 'paper_literal'; "
+                       "vehicle parameters set explicitly override it (no unit: String)", "table1")
+        self.add_real("Ts", PARAMETER, "s", "Nominal MPC step: with solve_every = 0 the MPC solves every "
+                      "max(1, round(Ts / h)) calls; the first command uses the QP for Ts", s.Ts)
+        self.add_other("solve_every", "Integer", PARAMETER,
+                       "Solve every n-th doStep (n >= 1) and hold in between, MPC step n h; 0: n from Ts "
+                       "(no unit: Integer)", 0)
+        self.add_other("horizon", "Integer", PARAMETER, "Prediction horizon N, MPC steps, >= 1 (no unit: Integer)",
+                       s.horizon)
+        self._Q = self.add_vector("Q", 12, PARAMETER, "1",
+                                  "Weight of state {i} (x y z phi theta psi u v w p q r), per SI unit squared, >= 0",
+                                  s.Q)
+        self._R = self.add_vector("R", 4, PARAMETER, "1",
+                                  "Weight of delta-nu of rotor {i}, per (rad2/s2)2, > 0", s.R)
+        self.add_other("tilt_constraint", "Boolean", PARAMETER,
+                       "Soft limit |phi|, |theta| <= tilt_limit on (no unit: Boolean)", s.tilt_limit is not None)
+        self.add_real("tilt_limit", PARAMETER, "rad", "Soft limit on |phi| and |theta|, > 0", s.tilt_limit or 0.35)
+        self.add_real("slack_linear", PARAMETER, "1", "Linear penalty on the tilt slack, per rad, > 0", s.slack_linear)
+        self.add_real("slack_quadratic", PARAMETER, "1", "Quadratic penalty on the tilt slack, per rad2, > 0",
+                      s.slack_quadratic)
+        self.add_other("mode", "String", PARAMETER,
+                       "Disturbance compensation: 'model' (dhat in the prediction), 'feedforward' (the paper's: "
+                       "-B_m^-1 dhat on w' p' q' r'), 'none' (no unit: String)", s.mode)
+        self.add_real("osqp_eps_abs", PARAMETER, "1", "OSQP absolute tolerance (scaled QP), > 0", s.eps_abs)
+        self.add_real("osqp_eps_rel", PARAMETER, "1", "OSQP relative tolerance, > 0", s.eps_rel)
+        self.add_other("osqp_max_iter", "Integer", PARAMETER,
+                       "OSQP iteration limit, >= 1; reaching it gives status 2 (no unit: Integer)", s.max_iter)
+        self.add_real("osqp_time_limit", PARAMETER, "s", "OSQP time limit, >= 0 (0: none; a limit makes results "
+                      "machine-dependent)", s.time_limit or 0.0)
+        self.add_other("osqp_polishing", "Boolean", PARAMETER, "OSQP solution polishing (no unit: Boolean)",
+                       s.polishing)
+        self.add_real("osqp_rho", PARAMETER, "1", "OSQP initial ADMM step rho, > 0", s.rho)
+        self.add_real("osqp_alpha", PARAMETER, "1", "OSQP relaxation parameter, in (0, 2)", s.alpha)
+        self.add_other("osqp_adaptive_rho_interval", "Integer", PARAMETER,
+                       "OSQP iterations between rho updates, >= 0 (0: automatic) (no unit: Integer)",
+                       s.adaptive_rho_interval)
+        self.add_real("yaw_tolerance", PARAMETER, "rad",
+                      "The QP is re-linearised when the reference yaw moves by this much, > 0", s.yaw_tolerance)
+
+        parameters = [p.name for p in self.ports if p.causality == PARAMETER]
+        outputs = [p.name for p in self.ports if p.causality == OUTPUT]
+        for name in outputs:
+            if name == "solve_count":
+                self.depends(name, direct=tuple(inputs), initial=())
+            else:
+                self.depends(name, direct=tuple(inputs), initial=(*inputs, *parameters))
+        self.seal_ports()
+        r = self.real_values
+        r[self._omega] = vehicle.hover_omega
+        self._x = r[self._in]
+        self._views = (r[self._in][0:12], r[self._in][12:18], r[self._in][18:22], r[self._in][22:26],
+                       r[self._in][26:30])
+        self._out_omega = r[self._omega]
+        self._vr = {n: self.port[n].value_reference for n in ("iterations", "status", "solve_count")}
+        self._snapshot: np.ndarray | None = None
+        self._stepped = False
+        self._Ts = s.Ts
+        self._solve_every = 0
+        self._solves = 0
+        self.settings = None
+        self.params = None
+        self.controller = None
+
+    # ---------------------------------------------------------------- parameters
+    def _settings(self) -> object:
+        r = self.real_values
+        time_limit = float(self.value("osqp_time_limit"))
+        if time_limit < 0.0:
+            raise _errors.ParameterError(
+                f"MPC: parameter 'osqp_time_limit' must be >= 0 (0: none), got {time_limit!r}")
+        for name, sl in (("Q", self._Q), ("R", self._R)):
+            for i, v in enumerate(r[sl]):
+                if (name == "Q" and v < 0.0) or (name == "R" and not v > 0.0):
+                    need = ">= 0" if name == "Q" else "> 0"
+                    raise _errors.ParameterError(f"MPC: parameter '{name}[{i + 1}]' must be {need}, got {float(v)!r}")
+        values = dict(
+            Ts=float(self.value("Ts")), horizon=int(self.value("horizon")), Q=tuple(r[self._Q]), R=tuple(r[self._R]),
+            tilt_limit=float(self.value("tilt_limit")) if self.value("tilt_constraint") else None,
+            slack_linear=float(self.value("slack_linear")), slack_quadratic=float(self.value("slack_quadratic")),
+            mode=str(self.value("mode")), eps_abs=float(self.value("osqp_eps_abs")),
+            eps_rel=float(self.value("osqp_eps_rel")), max_iter=int(self.value("osqp_max_iter")),
+            time_limit=time_limit if time_limit > 0.0 else None, polishing=bool(self.value("osqp_polishing")),
+            rho=float(self.value("osqp_rho")), alpha=float(self.value("osqp_alpha")),
+            adaptive_rho_interval=int(self.value("osqp_adaptive_rho_interval")),
+            yaw_tolerance=float(self.value("yaw_tolerance")),
+        )
+        try:
+            return _mpc.MpcSettings(**values)
+        except _errors.ParameterError as exc:
+            text = str(exc).replace("MpcSettings:", "MPC:", 1)
+            for name in OSQP_SETTINGS:
+                text = text.replace(f"parameter '{name}'", f"parameter 'osqp_{name}'")
+            raise _errors.ParameterError(text) from exc
+
+    def initialize(self) -> None:
+        names = [f.name for f in dataclasses.fields(_params.VehicleParams)]
+        overrides = {n: float(self.value(n)) for n in names if self.port[n].value_reference in self.host_set}
+        params = _params.vehicle_params(str(self.value("parameter_set")), **overrides)
+        settings = self._settings()
+        solve_every = int(self.value("solve_every"))
+        if solve_every < 0:
+            raise _errors.ParameterError(
+                f"MPC: parameter 'solve_every' must be >= 0 (0: from Ts), got {solve_every}")
+        self.params, self.settings, self._solve_every, self._Ts = params, settings, solve_every, settings.Ts
+        r = self.real_values
+        for n in names:
+            r[self.port[n].slot] = getattr(params, n)
+        self._initial_command()
+
+    # ---------------------------------------------------------------- initial point
+    def _initial_command(self) -> None:
+        """Call 0 from the current inputs, from a fresh controller unless the inputs are those already used."""
+        if self._snapshot is not None and np.array_equal(self._snapshot, self._x, equal_nan=True):
+            return
+        self.controller = _mpc.Mpc(self.params, self.settings)
+        self._solves = 0
+        self._snapshot = self._x.copy()
+        self._write(self.controller.step(self._Ts, *self._views, multiple=1))
+
+    def _refresh(self) -> None:
+        if self.initialized and not self._stepped:
+            self._initial_command()
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        self._refresh()
+        return super().get_real(vrs)
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        self._refresh()
+        return super().get_integer(vrs)
+
+    # ---------------------------------------------------------------- step
+    def _write(self, result: object) -> None:
+        if result is not self._last_result:
+            self._solves += 1
+        self._last_result = result
+        self._out_omega[:] = result.omega
+        r = self.real_values
+        r[self._solve_time] = result.solve_time
+        r[self._wall_time] = result.wall_time
+        v = self._values
+        v[self._vr["iterations"]] = int(result.iterations)
+        v[self._vr["status"]] = int(result.status)
+        v[self._vr["solve_count"]] = self._solves
+
+    _last_result = None
+
+    def step(self, current_time: float, step_size: float) -> None:
+        multiple = self._solve_every if self._solve_every >= 1 else None
+        if not self._stepped:
+            self._stepped = True
+            n = self._solve_every or max(1, round(self._Ts / step_size))
+            if abs(n * step_size - self._Ts) > 1e-12 * max(1.0, self._Ts):
+                self.log(f"MPC: the first command used the QP for Ts = {self._Ts!r} s, later ones use the MPC step "
+                         f"{n} x {step_size!r} s = {n * step_size!r} s (set Ts = solve_every * h to avoid this)",
+                         status=Fmi2Status.warning)
+        self._write(self.controller.step(step_size, *self._views, multiple=multiple))

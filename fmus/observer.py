@@ -1,0 +1,229 @@
+"""Observer FMU adapter: :class:`components.observer.ExtendedStateObserver` behind FMI 2.0 co-simulation.
+
+Interface (DESIGN.md section 5), structured names 1-based:
+
+- inputs ``x y z phi theta psi``, the measured position (m, inertial, z up) and ZXY Euler angles
+  (rad), and ``omega[1..4]``, the rotor speeds the plant applied (rad/s; connect the plant's
+  ``omega_applied``);
+- outputs ``xhat[1..12]`` (state order ``x y z phi theta psi u v w p q r``) and ``dhat[1..6]``
+  (lumped accelerations on u' v' w' p' q' r', m/s² and rad/s²; zero on the channels not estimated),
+  diagnostic ``linearization_yaw`` (rad, yaw of the model used by the last update);
+- parameters: the vehicle parameters of the nominal model (every field of
+  :class:`components.params.VehicleParams` under its own name, with ``parameter_set``: the rule of the
+  UUVPlant FMU, i.e. the named set gives the base values and each vehicle parameter the host sets
+  overrides it), ``channels`` (Integer, 4 or 6), ``extended`` (Boolean; false = baseline observer
+  without disturbance states), ``method`` ('bandwidth' or 'kalman'), ``bandwidth_position[1..3]``
+  and ``bandwidth_attitude[1..3]`` (rad/s, x y z and phi theta psi chains), ``spread``,
+  ``measurement_std[1..6]`` (Kalman method: standard deviations, m and rad), ``psi0``, ``track_yaw``, ``yaw_tolerance``.
+
+Timing (designed for the Gauss-Seidel master, which steps the plant before the observer):
+
+- ``doStep(t, h)`` reads its inputs as the measurement at the *end* of the step, y(t + h), and the
+  rotor speeds applied *during* the step, Ω over [t, t + h] (under Gauss-Seidel both are the plant's
+  outputs just after the plant's own step from t to t + h). It predicts the estimate from t to t + h
+  with Ω, then corrects it with y(t + h) (current-estimator form); the outputs are the corrected
+  estimate xhat(t + h | t + h), dhat(t + h). The gains are those of the step h actually given
+  (computed on first use of each h, cached).
+- Hence every output depends directly on every input (declared in ``ModelStructure/Outputs``): the
+  correction uses all six measurements (the Kalman gain couples them, the model yaw follows psi),
+  the prediction all four rotor speeds. A Gauss-Seidel master therefore orders the observer after
+  the plant and before the controller, and the controller sees the estimate of the newest
+  measurement with no delay. A Jacobi master hands it y(t) and Ω over [t - h, t] instead: the
+  estimate is then one step late, the one-step-per-connection delay Jacobi has everywhere.
+- Initial point: until the first ``doStep`` the observer is the static map xhat = [y, 0], dhat = 0,
+  re-evaluated from the current measurement inputs whenever the outputs are read (declared in
+  ``InitialUnknowns``: ``xhat[1..6]`` on the matching measurement, the rest on nothing). The first
+  ``doStep`` starts from the estimate last read that way (from the inputs at exitInitializationMode
+  if it was never read), which is what :meth:`ExtendedStateObserver.step` does on its first call.
+
+The loop of :func:`components.closed_loop.simulate` has exactly this timing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pythonfmu.default_experiment import DefaultExperiment
+
+from . import _ports
+from ._ports import INPUT, OUTPUT, PARAMETER
+
+_params = _ports.component("params")
+_observer = _ports.component("observer")
+_errors = _ports.component("errors")
+
+__all__ = ["Observer"]
+
+MEASUREMENTS = ("x", "y", "z", "phi", "theta", "psi")
+MEASUREMENT_UNITS = ("m", "m", "m", "rad", "rad", "rad")
+STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
+STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+DHAT_UNITS = ("m/s2",) * 3 + ("rad/s2",) * 3
+DHAT_NAMES = ("u'", "v'", "w'", "p'", "q'", "r'")
+# (unit, description) of every VehicleParams field (the same table as fmus/plant.py: each FMU bundles only its
+# own adapter module, so the table cannot be imported from there)
+VEHICLE_PORTS: dict[str, tuple[str, str]] = {
+    "m": ("kg", "Mass"),
+    "l": ("m", "Arm length from the centre of gravity to each rotor"),
+    "g": ("m/s2", "Gravitational acceleration"),
+    "Jxx": ("kg.m2", "Moment of inertia about x_b"),
+    "Jyy": ("kg.m2", "Moment of inertia about y_b"),
+    "Jzz": ("kg.m2", "Moment of inertia about z_b"),
+    "Jrw": ("kg.m2", "Moment of inertia of one rotor about its axis"),
+    "Kf": ("N.s2/rad2", "Thrust constant: rotor thrust = Kf Omega |Omega|"),
+    "Km": ("N.m.s2/rad2", "Drag-moment constant: rotor reaction moment = Km Omega |Omega|"),
+    "rho": ("kg/m3", "Water density"),
+    "V": ("m3", "Displaced volume"),
+    "x_b": ("m", "Centre of buoyancy along x_b, from the centre of gravity"),
+    "y_b": ("m", "Centre of buoyancy along y_b, from the centre of gravity"),
+    "z_b": ("m", "Centre of buoyancy along z_b, from the centre of gravity (positive: above)"),
+    "omega_max": ("rad/s", "Rotor speed limit (reversible rotors)"),
+}
+METHODS = ("bandwidth", "kalman")
+
+
+def positive_elements(owner: str, name: str, values: np.ndarray) -> None:
+    """Raise ParameterError naming ``name[i]`` for the first element that is not > 0."""
+    for i, v in enumerate(values):
+        if not v > 0.0:
+            raise _errors.ParameterError(f"{owner}: parameter '{name}[{i + 1}]' must be > 0, got {float(v)!r}")
+
+
+class Observer(_ports.PortSlave):
+    """Extended-state observer of the UUV as an FMI 2.0 co-simulation slave (see the module docstring)."""
+
+    description = "Extended-state observer (ESO) of the UUV, current-estimator form (uuv-cosim DESIGN.md 4-5)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        vehicle = _params.VehicleParams()
+        fields = [f.name for f in dataclasses.fields(vehicle)]
+        missing = set(fields) - set(VEHICLE_PORTS)
+        if missing:
+            raise ValueError(f"Observer: no unit/description for VehicleParams fields {sorted(missing)}")
+        defaults = _observer.ExtendedStateObserver(vehicle)
+
+        # inputs, contiguous: y (6) then omega (4)
+        first = None
+        for name, unit in zip(MEASUREMENTS, MEASUREMENT_UNITS, strict=True):
+            slot = self.add_real(name, INPUT, unit, f"Measured {name} at the end of the step (state order of DESIGN 1)")
+            first = slot if first is None else first
+        self._y_in = slice(first, first + 6)
+        self._omega_in = self.add_vector("omega", 4, INPUT, "rad/s",
+                                         "Speed of rotor {i} applied by the plant during the step (after saturation)")
+        # outputs
+        self._xhat = self.add_vector("xhat", 12, OUTPUT, STATE_UNITS,
+                                     "Estimate of state {i} (x y z phi theta psi u v w p q r) at the end of the step")
+        self._dhat = slice(self._xhat.stop, self._xhat.stop + 6)
+        for i in range(6):
+            self.add_real(f"dhat[{i + 1}]", OUTPUT, DHAT_UNITS[i],
+                          f"Lumped disturbance acceleration on {DHAT_NAMES[i]} (0 when the channel is not estimated)")
+        self._yaw_out = self.add_real("linearization_yaw", OUTPUT, "rad",
+                                      "Yaw of the hover model used by the last update")
+        # parameters
+        for name in fields:
+            unit, text = VEHICLE_PORTS[name]
+            self.add_real(name, PARAMETER, unit, f"Nominal model: {text} (overrides parameter_set when set)",
+                          getattr(vehicle, name))
+        self.add_other("parameter_set", "String", PARAMETER,
+                       "Named vehicle parameter set of the nominal model, 'table1' or 'paper_literal'; "
+                       "vehicle parameters set explicitly override it (no unit: String)", "table1")
+        self.add_other("channels", "Integer", PARAMETER,
+                       "Disturbance channels: 4 (w' p' q' r') or 6 (u' v' w' p' q' r') (no unit: Integer)", 4)
+        self.add_other("extended", "Boolean", PARAMETER,
+                       "True: extended-state observer; false: baseline without disturbance states "
+                       "(no unit: Boolean)", True)
+        self.add_other("method", "String", PARAMETER,
+                       "Gain design: 'bandwidth' (one pole cluster per chain) or 'kalman' (steady-state Kalman) "
+                       "(no unit: String)", "bandwidth")
+        self._bw_pos = self.add_vector("bandwidth_position", 3, PARAMETER, "rad/s",
+                                       "Observer bandwidth of the position chain {i} (x, y, z), > 0",
+                                       tuple(defaults.bandwidth_position))
+        self._bw_att = self.add_vector("bandwidth_attitude", 3, PARAMETER, "rad/s",
+                                       "Observer bandwidth of the attitude chain {i} (phi, theta, psi), > 0",
+                                       tuple(defaults.bandwidth_attitude))
+        self.add_real("spread", PARAMETER, "1", "Relative spread of the poles within a chain's cluster, in [0, 0.5)",
+                      defaults.spread)
+        self._meas_std = self.add_vector(
+            "measurement_std", 6, PARAMETER, MEASUREMENT_UNITS,
+            "Kalman method: standard deviation of measurement {i} (x y z phi theta psi), > 0",
+            tuple(np.sqrt(defaults.measurement_noise)))
+        self.add_real("psi0", PARAMETER, "rad", "Yaw of the initial linearisation", defaults.psi0)
+        self.add_other("track_yaw", "Boolean", PARAMETER,
+                       "Re-linearise at the measured yaw, quantised to yaw_tolerance (no unit: Boolean)",
+                       defaults.track_yaw)
+        self.add_real("yaw_tolerance", PARAMETER, "rad", "Quantisation of the linearisation yaw, > 0",
+                      defaults.yaw_tolerance)
+
+        inputs = (*MEASUREMENTS, *(f"omega[{i}]" for i in range(1, 5)))
+        for i in range(12):
+            initial = (MEASUREMENTS[i],) if i < 6 else ()
+            self.depends(f"xhat[{i + 1}]", direct=inputs, initial=initial)
+        for i in range(6):
+            self.depends(f"dhat[{i + 1}]", direct=inputs)
+        self.depends("linearization_yaw", direct=inputs, initial=("psi0",))
+        self.seal_ports()
+        r = self.real_values
+        self._y, self._omega = r[self._y_in], r[self._omega_in]
+        self._out_xhat, self._out_dhat = r[self._xhat], r[self._dhat]
+        self._y0 = np.zeros(6)
+        self._stepped = False
+        self.observer = None
+        self.params = None
+
+    # ---------------------------------------------------------------- initial point
+    def _follow_measurement(self) -> None:
+        """Before the first step: xhat = [y, 0], dhat = 0 from the current measurement inputs."""
+        self._y0[:] = self._y
+        self._out_xhat[0:6] = self._y0
+        self._out_xhat[6:12] = 0.0
+        self._out_dhat[:] = 0.0
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        if not self._stepped:
+            self._follow_measurement()
+        return super().get_real(vrs)
+
+    # ---------------------------------------------------------------- FMI
+    def initialize(self) -> None:
+        owner = "Observer"
+        names = [f.name for f in dataclasses.fields(_params.VehicleParams)]
+        overrides = {n: float(self.value(n)) for n in names if self.port[n].value_reference in self.host_set}
+        params = _params.vehicle_params(str(self.value("parameter_set")), **overrides)
+        r = self.real_values
+        positive_elements(owner, "bandwidth_position", r[self._bw_pos])
+        positive_elements(owner, "bandwidth_attitude", r[self._bw_att])
+        positive_elements(owner, "measurement_std", r[self._meas_std])
+        # variances R = diag(std²)
+        noise = r[self._meas_std] ** 2
+        self.observer = _observer.ExtendedStateObserver(
+            params,
+            channels=int(self.value("channels")),
+            extended=bool(self.value("extended")),
+            method=str(self.value("method")),
+            bandwidth_position=r[self._bw_pos].copy(),
+            bandwidth_attitude=r[self._bw_att].copy(),
+            spread=float(self.value("spread")),
+            measurement_noise=noise,
+            psi0=float(self.value("psi0")),
+            track_yaw=bool(self.value("track_yaw")),
+            yaw_tolerance=float(self.value("yaw_tolerance")),
+        )
+        self.params = params
+        for n in names:
+            r[self.port[n].slot] = getattr(params, n)
+        r[self._yaw_out] = self.observer.linearization_yaw
+        self._follow_measurement()
+
+    def step(self, current_time: float, step_size: float) -> None:
+        obs = self.observer
+        if not self._stepped:
+            # the estimate at t0 is the one last read: [y0, 0]
+            obs.reset(y=self._y0)
+            self._stepped = True
+        xhat, dhat = obs.step(self._y, self._omega, step_size)
+        self._out_xhat[:] = xhat
+        self._out_dhat[:] = dhat
+        self.real_values[self._yaw_out] = obs.linearization_yaw
