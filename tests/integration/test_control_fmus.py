@@ -438,3 +438,63 @@ def test_closed_loop_of_five_fmus_equals_the_component_loop(open_fmu) -> None:
     error = np.linalg.norm(x[:, 0:3] - [1.0, 2.0, -3.0], axis=1)
     assert error[-1] < 0.6 * error[0]
     assert np.max(np.abs(est[:, 12:])) > 0.05
+
+
+ORCHESTRATED = """
+[simulation]
+stop = 3.0
+step = 0.01
+algorithm = "gauss-seidel"
+
+[components.plant]
+fmu = "{UUVPlant}"
+start_values = {{ "x0[1]" = 0.1, "x0[2]" = -0.1, "x0[3]" = -0.2, "x0[6]" = 0.05 }}
+[components.observer]
+fmu = "{Observer}"
+[components.reference]
+fmu = "{Reference}"
+start_values = {{ "target[1]" = 1.0, "target[2]" = 2.0, "target[3]" = -3.0 }}
+[components.controller]
+fmu = "{MPC}"
+{connections}
+"""
+WIRING = [*((f"plant.{n}", f"observer.{n}") for n in MEASUREMENT), ("plant.omega_applied[1:4]", "observer.omega[1:4]"),
+          ("observer.xhat[1:12]", "controller.xhat[1:12]"), ("observer.dhat[1:6]", "controller.dhat[1:6]"),
+          *((f"reference.{g}[1:4]", f"controller.ref_{g}[1:4]") for g in ("pos", "vel", "acc")),
+          ("controller.omega[1:4]", "plant.omega[1:4]")]
+
+
+def test_orchestrator_orders_by_the_declared_dependencies_and_equals_the_component_loop(fmu_path, tmp_path) -> None:
+    """The orchestrator's Gauss-Seidel master, reading ModelStructure, reproduces closed_loop.simulate.
+
+    Plant, Observer, Reference and MPC (no Disturbance: the master steps an input-less FMU first, see the
+    smoke test above). The plant starts off the origin, so the initial estimate must come from the
+    measurement at t0 although the master sets the observer's inputs more than once during initialisation.
+    """
+    from orchestration import build_system, load_scenario, run
+
+    connections = "".join(f'[[connections]]\nfrom = "{a}"\nto = "{b}"\n' for a, b in WIRING)
+    text = ORCHESTRATED.format(connections=connections,
+                               **{n: fmu_path(n).as_posix() for n in ("UUVPlant", "Observer", "Reference", "MPC")})
+    (tmp_path / "loop.toml").write_text(text)
+    scenario = load_scenario(str(tmp_path / "loop.toml"))
+    with pytest.warns(UserWarning, match="unconnected"):  # the plant's force and torque inputs
+        system = build_system(scenario)
+    # the observer and the controller feed through: plant -> observer -> controller, no delay on those links
+    assert system.order.index("plant") < system.order.index("observer") < system.order.index("controller")
+    assert system.order.index("reference") < system.order.index("controller")
+    assert {(c.src.component, c.dst.component) for c in system.delayed} == {("controller", "plant")}
+    with pytest.warns(UserWarning, match="unconnected"):
+        result = run(scenario, out_dir=tmp_path / "out")
+    assert result.status == "ok"
+    x = np.column_stack([result.signals[f"plant.{n}"] for n in STATE])
+    xhat = np.column_stack([result.signals[f"observer.{n}"] for n in XHAT])
+
+    params = vehicle_params()
+    x0 = np.array([0.1, -0.1, -0.2, 0.0, 0.0, 0.05] + [0.0] * 6)
+    direct = simulate(params, Mpc(params), ExtendedStateObserver(params), Setpoint(target=[1.0, 2.0, -3.0, 0.0]),
+                      DisturbanceGenerator({}), 3.0, h=0.01, x0=x0)
+    assert x.shape == direct.x.shape
+    assert close(x, direct.x) <= BOUND
+    assert close(xhat, direct.xhat) <= BOUND
+    assert np.linalg.norm(x[-1, 0:3] - [1.0, 2.0, -3.0]) < 0.8 * np.linalg.norm(x0[0:3] - [1.0, 2.0, -3.0])
