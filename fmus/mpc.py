@@ -48,6 +48,11 @@ Timing (designed for the Gauss-Seidel master; the same as :func:`components.clos
   ``doStep`` number j (0-based) is call j + 1. With ``Ts`` = n·h this is exactly the sequence of calls
   of :func:`components.closed_loop.simulate`; otherwise the first command used the QP for ``Ts`` and a
   warning says so at the first step.
+- With a step multiple k under the orchestrator's Gauss-Seidel master, the MPC steps at the base steps
+  0, k, 2k, ... with h = k·h_base on the estimate and reference at t_(jk+1) (the observer and the
+  reference have just made their base step); each command is applied from the next base step on until
+  the next solve's, so the first command (call 0) holds one base step and every later one k base steps
+  (tests/integration/test_control_fmus.py pins this against a component loop).
 """
 
 from __future__ import annotations

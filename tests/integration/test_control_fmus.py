@@ -498,3 +498,46 @@ def test_orchestrator_orders_by_the_declared_dependencies_and_equals_the_compone
     assert close(x, direct.x) <= BOUND
     assert close(xhat, direct.xhat) <= BOUND
     assert np.linalg.norm(x[-1, 0:3] - [1.0, 2.0, -3.0]) < 0.8 * np.linalg.norm(x0[0:3] - [1.0, 2.0, -3.0])
+
+
+def test_orchestrated_mpc_at_a_step_multiple_solves_every_call_at_that_step(fmu_path, tmp_path) -> None:
+    """step_multiple = 5 for the MPC (h = 50 ms, Ts = 50 ms) under Gauss-Seidel, against a component loop.
+
+    Documented timing: call 0 (initialisation) on the estimate at t0, then at the base steps k = 0, 5, 10, ...
+    the MPC steps with h = 5 h_base on the estimate and reference at t_k+1 (the observer and the reference
+    have just stepped) and its command is applied from t_k+1 until the next solve's command.
+    """
+    from orchestration import load_scenario, run
+
+    connections = "".join(f'[[connections]]\nfrom = "{a}"\nto = "{b}"\n' for a, b in WIRING)
+    text = ORCHESTRATED.format(connections=connections,
+                               **{n: fmu_path(n).as_posix() for n in ("UUVPlant", "Observer", "Reference", "MPC")})
+    text = text.replace('fmu = "{}"\n'.format(fmu_path("MPC").as_posix()),
+                        'fmu = "{}"\nstep_multiple = 5\n'.format(fmu_path("MPC").as_posix()))
+    (tmp_path / "multirate.toml").write_text(text)
+    with pytest.warns(UserWarning, match="unconnected"):
+        result = run(load_scenario(str(tmp_path / "multirate.toml")), out_dir=tmp_path / "out")
+    assert result.status == "ok"
+    x = np.column_stack([result.signals[f"plant.{n}"] for n in STATE])
+    commands = np.column_stack([result.signals[f"controller.omega[{i}]"] for i in range(1, 5)])
+
+    from components.integrators import PlantSimulator
+
+    params = vehicle_params()
+    h, n = 0.01, 300
+    x0 = np.array([0.1, -0.1, -0.2, 0.0, 0.0, 0.05] + [0.0] * 6)
+    plant = PlantSimulator(params, None, x0=x0, max_step=1e-3)
+    obs, mpc, target = ExtendedStateObserver(params), Mpc(params), Setpoint(target=[1.0, 2.0, -3.0, 0.0])
+    xhat, dhat = obs.step(x0[0:6], np.zeros(4), h)
+    omega = mpc.step(0.05, xhat, dhat, *target.evaluate(0.0), multiple=1).omega
+    direct = np.empty((n + 1, 12))
+    direct[0] = x0
+    for k in range(n):
+        direct[k + 1] = plant.step(h, omega)
+        xhat, dhat = obs.step(direct[k + 1, 0:6], plant.omega_applied, h)
+        if k % 5 == 0:
+            omega = mpc.step(0.05, xhat, dhat, *target.evaluate((k + 1) * h)).omega
+    assert close(x, direct) <= BOUND
+    # the command changes only after the MPC's steps: at the recorded points t_k+1, k = 0, 5, 10, ...
+    changed = [k for k in range(1, n + 1) if np.any(commands[k] != commands[k - 1])]
+    assert changed == list(range(1, n, 5))
