@@ -14,7 +14,9 @@ Interface (DESIGN.md section 5), structured names 1-based:
   overrides it), ``channels`` (Integer, 4 or 6), ``extended`` (Boolean; false = baseline observer
   without disturbance states), ``method`` ('bandwidth' or 'kalman'), ``bandwidth_position[1..3]``
   and ``bandwidth_attitude[1..3]`` (rad/s, x y z and phi theta psi chains), ``spread``,
-  ``measurement_std[1..6]`` (Kalman method: standard deviations, m and rad), ``psi0``, ``track_yaw``, ``yaw_tolerance``.
+  ``measurement_std[1..6]`` (Kalman method: standard deviations, m and rad), ``process_noise[1..18]``
+  (Kalman method: intensities per extended state, the first 12 + channels used; defaults those of the
+  component), ``psi0``, ``track_yaw``, ``yaw_tolerance``.
 
 Timing (designed for the Gauss-Seidel master, which steps the plant before the observer):
 
@@ -45,6 +47,7 @@ import dataclasses
 
 import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
 
 from . import _ports
 from ._ports import INPUT, OUTPUT, PARAMETER
@@ -150,6 +153,12 @@ class Observer(_ports.PortSlave):
             "measurement_std", 6, PARAMETER, MEASUREMENT_UNITS,
             "Kalman method: standard deviation of measurement {i} (x y z phi theta psi), > 0",
             tuple(np.sqrt(defaults.measurement_noise)))
+        full = _observer.ExtendedStateObserver(vehicle, channels=6)
+        self._proc_noise = self.add_vector(
+            "process_noise", 18, PARAMETER, "1",
+            "Kalman method: continuous process-noise intensity of extended state {i} (x y z phi theta psi u v w "
+            "p q r, then the disturbance channels), SI units squared per s, >= 0; the first 12 + channels are "
+            "used (12 with extended = false)", tuple(full.process_noise))
         self.add_real("psi0", PARAMETER, "rad", "Yaw of the initial linearisation", defaults.psi0)
         self.add_other("track_yaw", "Boolean", PARAMETER,
                        "Re-linearise at the measured yaw, quantised to yaw_tolerance (no unit: Boolean)",
@@ -196,16 +205,28 @@ class Observer(_ports.PortSlave):
         positive_elements(owner, "bandwidth_position", r[self._bw_pos])
         positive_elements(owner, "bandwidth_attitude", r[self._bw_att])
         positive_elements(owner, "measurement_std", r[self._meas_std])
+        channels, extended = int(self.value("channels")), bool(self.value("extended"))
+        n = 12 + (channels if extended and channels in (4, 6) else 0)
+        process = r[self._proc_noise]
+        for i, v in enumerate(process[:n]):
+            if not v >= 0.0:
+                raise _errors.ParameterError(f"{owner}: parameter 'process_noise[{i + 1}]' must be >= 0, got {v!r}")
+        unused = sorted(i + 1 for i in range(n, 18) if self.port[f"process_noise[{i + 1}]"].value_reference
+                        in self.host_set)
+        if unused:
+            self.log(f"{owner}: process_noise{unused} set but only the first {n} are used "
+                     f"(channels = {channels}, extended = {extended})", status=Fmi2Status.warning)
         # variances R = diag(std²)
         noise = r[self._meas_std] ** 2
         self.observer = _observer.ExtendedStateObserver(
             params,
-            channels=int(self.value("channels")),
-            extended=bool(self.value("extended")),
+            channels=channels,
+            extended=extended,
             method=str(self.value("method")),
             bandwidth_position=r[self._bw_pos].copy(),
             bandwidth_attitude=r[self._bw_att].copy(),
             spread=float(self.value("spread")),
+            process_noise=process[:n].copy(),
             measurement_noise=noise,
             psi0=float(self.value("psi0")),
             track_yaw=bool(self.value("track_yaw")),

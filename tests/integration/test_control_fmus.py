@@ -59,13 +59,16 @@ def recorded_measurements(n: int, h: float, seed: int = 7) -> tuple[np.ndarray, 
 OBSERVER_CASES = {
     "eso4-bandwidth-10ms": (0.01, {"channels": 4}, {"bandwidth_position[2]": 5.0, "bandwidth_attitude[3]": 15.0,
                                                     "spread": 0.1}),
-    "eso6-kalman-20ms": (0.02, {"channels": 6, "method": "kalman"}, {"measurement_std[1]": 2e-3}),
+    "eso6-kalman-20ms": (0.02, {"channels": 6, "method": "kalman"}, {"measurement_std[1]": 2e-3,
+                                                                         "process_noise[14]": 3.0}),
     "baseline-10ms": (0.01, {"extended": False}, {"psi0": 0.2}),
 }
 
 
 def _observer_component(config: dict, real: dict) -> ExtendedStateObserver:
     bw_pos, bw_att, std = np.array([6.0, 6.0, 6.0]), np.array([18.0, 18.0, 18.0]), np.full(6, 1e-3)
+    k = config.get("channels", 4) if config.get("extended", True) else 0
+    process = np.array([1e-8] * 6 + [1e-4] * 3 + [1e-3] * 3 + [1.0] * k)
     for name, value in real.items():
         if name.startswith("bandwidth_position"):
             bw_pos[int(name[-2]) - 1] = value
@@ -73,11 +76,13 @@ def _observer_component(config: dict, real: dict) -> ExtendedStateObserver:
             bw_att[int(name[-2]) - 1] = value
         elif name.startswith("measurement_std"):
             std[int(name[-2]) - 1] = value
+        elif name.startswith("process_noise"):
+            process[int(name[len("process_noise["):-1]) - 1] = value
     return ExtendedStateObserver(
         vehicle_params("paper_literal", m=1.15), channels=config.get("channels", 4),
         extended=config.get("extended", True), method=config.get("method", "bandwidth"),
         bandwidth_position=bw_pos, bandwidth_attitude=bw_att, spread=real.get("spread", 0.0),
-        measurement_noise=std**2, psi0=real.get("psi0", 0.0))
+        measurement_noise=std**2, process_noise=process, psi0=real.get("psi0", 0.0))
 
 
 @pytest.mark.parametrize("case", list(OBSERVER_CASES))
@@ -343,6 +348,7 @@ BAD_PARAMETERS = [
     ("PID", {"real": {"tilt_limit": 2.0}}, ["'tilt_limit'", "2.0"]),
     ("Observer", {"real": {"bandwidth_position[2]": 0.0}}, ["'bandwidth_position[2]'", "0.0"]),
     ("Observer", {"real": {"bandwidth_attitude[1]": -5.0}}, ["'bandwidth_attitude[1]'", "-5.0"]),
+    ("Observer", {"real": {"process_noise[3]": -1.0}}, ["'process_noise[3]'", "-1.0"]),
     ("Observer", {"integer": {"channels": 5}}, ["'channels'", "5"]),
     ("Observer", {"string": {"method": "kalmann"}}, ["'method'", "did you mean 'kalman'"]),
     ("Observer", {"string": {"parameter_set": "table2"}}, ["'table2'", "did you mean 'table1'"]),

@@ -141,6 +141,16 @@ def test_mpc_first_command_is_recomputed_from_a_fresh_controller_when_the_inputs
     assert _warnings(mpc) == []
 
 
+def test_observer_warns_about_process_noise_beyond_its_states() -> None:
+    obs = Observer(instance_name="u")
+    _set(obs, channels=4, **{"process_noise[17]": 2.0, "process_noise[16]": 2.0})
+    obs.setup_experiment(0.0)
+    obs.exit_initialization_mode()
+    assert _warnings(obs) == ["Observer: process_noise[17] set but only the first 16 are used (channels = 4, "
+                              "extended = True)"]
+    assert obs.observer.process_noise[15] == 2.0 and obs.observer.process_noise.shape == (16,)
+
+
 def test_mpc_warns_when_the_first_command_used_another_step_than_the_rest() -> None:
     mpc = MPC(instance_name="u")
     _set_vector(mpc, CONTROLLER_INPUTS, _controller_inputs(3))
