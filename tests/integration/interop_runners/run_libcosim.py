@@ -4,7 +4,7 @@ usage: python run_libcosim.py CONFIG STEP STOP OUT.csv comp.var [comp.var ...]
 
 CONFIG is an ``.ssp`` archive, an ``.ssd`` file, a folder holding ``SystemStructure.ssd`` or an
 ``OspSystemStructure.xml``. The base step (s) is passed to libcosim explicitly (it overrides the
-OSP annotation). A time-series observer records every named Real variable at every
+OSP annotation). A time-series observer records every named Real or Integer variable at every
 communication point from ``t = 0`` (after initialisation, step 0) to STOP (a simulator with a
 step size hint of ``m`` base steps is sampled every ``m`` steps and held in between); the CSV has a
 header ``time,comp.var,...`` and one row per base step. Runs in its own process (started by the tests)
@@ -22,7 +22,8 @@ from pathlib import Path
 NS_PER_S = 1_000_000_000
 
 
-def _samples(observer: object, index: int, vr: int, count: int) -> tuple[list[int], list[int], list[float]]:
+def _samples(observer: object, index: int, vr: int, count: int, integer: bool = False
+             ) -> tuple[list[int], list[int], list[float]]:
     """(times in ns, step numbers, values) of the first ``count`` samples of a time-series observer.
 
     Calls ``cosim_observer_slave_get_real_samples`` directly: libcosimpy 0.0.6's wrapper trims
@@ -34,9 +35,11 @@ def _samples(observer: object, index: int, vr: int, count: int) -> tuple[list[in
     from libcosimpy._internal import libcosimc, wrap_function
     from libcosimpy.CosimObserver import CosimObserver
 
-    times, steps, values = (c_int64 * count)(), (c_int64 * count)(), (c_double * count)()
-    get = wrap_function(lib=libcosimc(), funcname="cosim_observer_slave_get_real_samples",
-                        argtypes=[POINTER(CosimObserver), c_int, c_uint32, c_int64, c_size_t, c_double * count,
+    ctype = c_int if integer else c_double
+    times, steps, values = (c_int64 * count)(), (c_int64 * count)(), (ctype * count)()
+    kind = "integer" if integer else "real"
+    get = wrap_function(lib=libcosimc(), funcname=f"cosim_observer_slave_get_{kind}_samples",
+                        argtypes=[POINTER(CosimObserver), c_int, c_uint32, c_int64, c_size_t, ctype * count,
                                   c_int64 * count, c_int64 * count], restype=c_int64)
     n = get(observer.ptr(), index, vr, 0, count, values, steps, times)
     if n < 0:
@@ -65,15 +68,19 @@ def main(argv: list[str]) -> int:
     for name in names:
         comp, _, var = name.partition(".")
         index = slaves[comp]
-        vr = {v.name.decode(): v.reference for v in execution.slave_variables(index)}[var]
-        refs.append((index, vr))
-        observer.start_time_series(index, vr, CosimVariableType.REAL)
+        desc = {v.name.decode(): v for v in execution.slave_variables(index)}[var]
+        kind = CosimVariableType(desc.type)
+        if kind not in (CosimVariableType.REAL, CosimVariableType.INTEGER):
+            print(f"{name}: only Real and Integer variables can be recorded, it is {kind.name}", file=sys.stderr)
+            return 3
+        refs.append((index, desc.reference, kind is CosimVariableType.INTEGER))
+        observer.start_time_series(index, desc.reference, kind)
     if not execution.simulate_until(n_steps * step_ns):
         print(f"libcosim failed: {execution.status()}", file=sys.stderr)
         return 3
     columns = []
-    for index, vr in refs:
-        _t_ns, steps, values = _samples(observer, index, vr, n_steps + 1)
+    for index, vr, integer in refs:
+        _t_ns, steps, values = _samples(observer, index, vr, n_steps + 1, integer)
         if not steps or steps[0] != 0 or steps != sorted(steps) or steps[-1] != n_steps:
             print(f"libcosim returned steps {steps[:3]}...{steps[-3:]} for {index}:{vr}, expected 0..{n_steps}",
                   file=sys.stderr)
