@@ -20,11 +20,12 @@ H = 0.01
 pytestmark = pytest.mark.slow
 
 
-def _run(name: str, extended: bool, mode: str):
+def _run(name: str, extended: bool, mode: str, channels: int = 4, duration: float | None = None):
     sc = scenario(name, PARAMS, seed=0)
-    observer = ExtendedStateObserver(PARAMS, channels=4, extended=extended, bandwidth_position=6.0,
-                                     bandwidth_attitude=18.0)
-    return simulate(PARAMS, Mpc(PARAMS, mode=mode), observer, sc.reference, sc.disturbance, sc.duration, h=H)
+    # default observer bandwidths: 10 rad/s (position chains), 20 rad/s (attitude chains)
+    observer = ExtendedStateObserver(PARAMS, channels=channels, extended=extended)
+    return simulate(PARAMS, Mpc(PARAMS, mode=mode), observer, sc.reference, sc.disturbance,
+                    duration or sc.duration, h=H)
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +63,7 @@ def test_s1_eso_tracks_the_matched_disturbances(s1_eso):
     applied = np.column_stack([res.disturbance[:, 2] / PARAMS.m, res.disturbance[:, 3:6] / J])
     tail = res.t >= 30.0
     err = np.abs(res.dhat[tail][:, 2:6] - applied[tail])
-    # amplitudes 0.27 m/s² and 0.5 rad/s²; the bandwidth-6/18 rad/s observer lags a 0.5-0.8 rad/s sine a little
+    # amplitudes 0.27 m/s² and 0.5 rad/s²; the 10/20 rad/s observer lags a 0.5-0.8 rad/s sine a little
     assert err.max() < 0.1
 
 
@@ -75,3 +76,14 @@ def test_s2_eso_mpc_follows_the_helix():
     applied = np.concatenate([[-1.0 / PARAMS.m], np.array([2.0, 3.0, 4.0])])
     np.testing.assert_allclose(res.dhat[-1, 2:6], applied, rtol=0.05)
     np.testing.assert_allclose(res.disturbance[-1, 3:6] / J, [2.0, 3.0, 4.0], rtol=1e-12)
+
+
+def test_s2_eso6_mpc_stays_stable_under_the_held_disturbances():
+    """Regression: with 6 channels, mode 'model', the held yaw disturbance (large gyroscopic coupling
+    Jrw Ω_r) once let a slow oscillation grow (at 6/18 rad/s bandwidths). Over 90 s the error must not grow."""
+    res = _run("s2", True, "model", channels=6, duration=90.0)
+    e = np.linalg.norm(res.position_error(), axis=1)
+    early = np.sqrt(np.mean(e[(res.t >= 40.0) & (res.t < 50.0)] ** 2))
+    late = np.sqrt(np.mean(e[res.t >= 80.0] ** 2))
+    assert late <= 0.01
+    assert late <= 2.0 * early + 1e-4
