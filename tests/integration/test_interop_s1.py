@@ -1,11 +1,12 @@
-"""S1 (DESIGN.md section 6) exported to SSP runs in libcosim (libcosimpy) and ecos (ecospy) like our Jacobi run.
+"""S1 (scenarios/s1_setpoint.toml) exported to SSP runs in libcosim (libcosimpy) and ecos (ecospy) like our Jacobi run.
 
-The closed loop of the paper: plant, disturbance, reference, extended-state observer and MPC, 40 s at
-h = 10 ms, every component at the base step (the MPC re-solves every Ts / h = 5 calls by itself, so
-the loop does not depend on how a master schedules multi-rate components, which differs between
-libcosim and us: see docs/interop.md). The scenario is exported once (``export_ssp``), run by each
-tool in its own process with the preflight's environment, and compared with the orchestrator's Jacobi
-run of the same scenario.
+The closed loop of the paper: plant, disturbance, reference, extended-state observer (4 channels) and
+MPC, 40 s at h = 10 ms, with the three changes :func:`load_s1` lists: Jacobi, every component at
+the base step (the MPC re-solves every Ts / h = 5 calls by itself, so the loop does not depend on
+how a master schedules multi-rate components, which differs between libcosim and us: see
+docs/interop.md), and a smooth approach of the reference. The scenario is exported once
+(``export_ssp``), run by each tool in its own process with the preflight's environment, and
+compared with the orchestrator's Jacobi run of the same scenario.
 
 Tolerance and why: the masters have the same Jacobi semantics (docs/interop.md), so the same FMU code
 computes the same numbers up to the rounding of the communication times (libcosim: integer ns;
@@ -18,10 +19,12 @@ differs by more than 1e-3.
 
 Initial point: the reference approaches the target smoothly from the start point (minimum-jerk,
 ``approach_duration``), so the MPC's first command, computed when the FMUs leave initialisation, is
-the same whatever the master does during initialisation. With a step setpoint it is not: our FMUs
-compute their outputs on ``exitInitializationMode``; libcosim and ecos transfer values in
-initialisation mode (where the reference still shows its start values) and do not re-read the MPC
-after setting its inputs before the first step, while our master does (docs/interop.md).
+the same whatever the master does during initialisation. With the file's step setpoint it is not:
+the Reference FMU computes its outputs on ``exitInitializationMode``; libcosim and ecos transfer
+values in initialisation mode (where the reference still shows its start values, 0) and do not
+re-read the MPC after setting its inputs before the first step, while our master does. With a
+Reference that also provides its outputs in initialisation mode the step setpoint agrees as well
+(measured: 1e-11 over 10 s); see docs/interop.md.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from orchestration import load_scenario, run
+from orchestration import Scenario, load_scenario, run
 from orchestration.preflight import preflight
 from orchestration.ssp import export_ssp
 
@@ -47,74 +50,37 @@ STATES = [f"plant.{s}" for s in ("x", "y", "z", "phi", "theta", "psi", "u", "v",
 SIGNALS = STATES + [f"controller.omega[{i}]" for i in range(1, 5)] + \
     [f"observer.dhat[{i}]" for i in range(1, 7)] + ["controller.iterations"]
 
-S1 = """
-name = "s1_setpoint"
-description = "S1: from rest at the origin to (1, 2, -3) m under time-varying disturbances (DESIGN.md 6)"
-[simulation]
-stop = {stop}
-step = {step}
-algorithm = "jacobi"
-[components.plant]
-fmu = "{fmus[UUVPlant]}"
-[components.disturbance]
-fmu = "{fmus[Disturbance]}"
-[components.disturbance.start_values]
-# heave 0.3 sin(0.5 t) N; torques J alpha, alpha = 0.5 sin(0.8 t), 0.5 cos(0.7 t), 0.5 sin(0.5 t) rad/s2
-force3_sine_amplitude = 0.3
-force3_sine_frequency = 0.5
-torque1_sine_amplitude = 0.019
-torque1_sine_frequency = 0.8
-torque2_sine_amplitude = 0.023
-torque2_sine_frequency = 0.7
-torque2_sine_phase = 1.5707963267948966
-torque3_sine_amplitude = 0.049
-torque3_sine_frequency = 0.5
-[components.reference]
-fmu = "{fmus[Reference]}"
-start_values = {{ kind = "setpoint", "target[1:3]" = [1.0, 2.0, -3.0], approach_duration = 8.0 }}
-[components.observer]
-fmu = "{fmus[Observer]}"
-start_values = {{ channels = 4 }}
-[components.controller]
-fmu = "{fmus[MPC]}"
-[[connections]]
-from = ["plant.x", "plant.y", "plant.z", "plant.phi", "plant.theta", "plant.psi"]
-to = ["observer.x", "observer.y", "observer.z", "observer.phi", "observer.theta", "observer.psi"]
-[[connections]]
-from = "plant.omega_applied[1:4]"
-to = "observer.omega[1:4]"
-[[connections]]
-from = "disturbance.force[1:3]"
-to = "plant.force[1:3]"
-[[connections]]
-from = "disturbance.torque[1:3]"
-to = "plant.torque[1:3]"
-[[connections]]
-from = ["observer.xhat[1:12]", "observer.dhat[1:6]"]
-to = ["controller.xhat[1:12]", "controller.dhat[1:6]"]
-[[connections]]
-from = ["reference.pos[1:4]", "reference.vel[1:4]", "reference.acc[1:4]"]
-to = ["controller.ref_pos[1:4]", "controller.ref_vel[1:4]", "controller.ref_acc[1:4]"]
-[[connections]]
-from = "controller.omega[1:4]"
-to = "plant.omega[1:4]"
-[variants.baseline]
-description = "observer without disturbance states"
-start_values = {{ observer = {{ extended = false }} }}
-"""
+ROOT = Path(__file__).resolve().parents[2]
+APPROACH = 8.0  # s, minimum-jerk approach of the reference from the start point (see the module docstring)
+
+
+def load_s1(build_dir: Path, tmp: Path, variant: str | None = None, **overrides) -> Scenario:
+    """``scenarios/s1_setpoint.toml`` with its FMUs taken from ``build_dir``, for a comparison at the same step.
+
+    Changes to the file's scenario, each needed to compare with libcosim and ecos: Jacobi (their
+    algorithm) instead of Gauss-Seidel; the controller called at every base step (it then re-solves
+    every Ts / h = 5 calls itself) instead of ``step_multiple = 5``, whose scheduling differs between
+    libcosim and us; the reference approaching the target smoothly from the start point.
+    """
+    text = (ROOT / "scenarios" / "s1_setpoint.toml").read_text().replace('"../fmus/build/', f'"{build_dir}/')
+    tmp.mkdir(parents=True, exist_ok=True)
+    path = tmp / "s1_setpoint.toml"
+    path.write_text(text)
+    set_values = {"reference.approach_duration": APPROACH, **overrides.pop("set_values", {})}
+    sc = load_scenario(path, variant, algorithm="jacobi", set_values=set_values, **overrides)
+    sc.components["controller"].step_multiple = 1
+    return sc
 
 
 @pytest.fixture(scope="module")
-def s1(fmu_path, tmp_path_factory: pytest.TempPathFactory):
+def s1(fmu_paths, fmu_build_dir, tmp_path_factory: pytest.TempPathFactory):
     d = tmp_path_factory.mktemp("s1")
-    names = ("UUVPlant", "Disturbance", "Reference", "Observer", "MPC")
-    toml = d / "s1_setpoint.toml"
-    toml.write_text(S1.format(stop=STOP, step=H, fmus={n: fmu_path(n) for n in names}))
-    sc = load_scenario(toml)
+    sc = load_s1(fmu_build_dir, d)
+    assert sc.simulation.stop == STOP and sc.simulation.step == H
     ssp = export_ssp(sc, d / "s1.ssp")
-    env = preflight(fmu_path("MPC")).host_environment()
+    env = preflight(fmu_paths["MPC"]).host_environment()
     ours = run(sc, raise_on_fault=True)
-    return SimpleNamespace(toml=toml, sc=sc, ssp=ssp, env=env, dir=d, ours=ours)
+    return SimpleNamespace(build=fmu_build_dir, sc=sc, ssp=ssp, env=env, dir=d, ours=ours)
 
 
 def _read_csv(path: Path) -> dict[str, np.ndarray]:
@@ -138,7 +104,9 @@ def test_s1_is_a_real_closed_loop_and_semantics_matter(s1):
     error = np.hypot(np.hypot(ours["plant.x"] - 1.0, ours["plant.y"] - 2.0), ours["plant.z"] + 3.0)
     assert error[0] > 3.7 and error[-1] < 0.1  # it reaches the target
     assert np.max(np.abs(ours["observer.dhat[3]"])) > 0.1  # the heave disturbance is estimated
-    gs = run(load_scenario(s1.toml, algorithm="gauss-seidel"), raise_on_fault=True)
+    gs_scenario = load_s1(s1.build, s1.dir / "gs")
+    gs_scenario.simulation.algorithm = "gauss-seidel"
+    gs = run(gs_scenario, raise_on_fault=True)
     assert max(np.max(np.abs(gs[s] - ours[s])) for s in STATES) > 1e-3
 
 
@@ -161,7 +129,8 @@ def test_s1_ssp_runs_in_ecos_like_our_jacobi_run(s1):
 
 def test_s1_baseline_variant_exported_runs_in_libcosim(s1):
     """The variant (observer without disturbance states) is applied before export: libcosim runs the baseline."""
-    sc = load_scenario(s1.toml, "baseline", stop=10.0)
+    sc = load_s1(s1.build, s1.dir / "baseline", "baseline", stop=10.0)
+    sc.metrics = []  # their windows lie beyond the shortened run
     ssp = export_ssp(sc, s1.dir / "s1_baseline.ssp")
     ours = run(sc, raise_on_fault=True)
     # the variant matters: without disturbance states the estimate of the heave disturbance stays zero
