@@ -1,0 +1,103 @@
+"""The paper's scenarios end to end: the five FMUs under the orchestrator, as `make demo` runs them.
+
+Each run is the scenario file in scenarios/ with one of its variants, through fmpy and the Gauss-Seidel
+master (plant, disturbance, observer and reference at 10 ms, the controller every 50 ms). The bounds
+are the claims of the issue (and of the paper, for S1 and S2); the numbers measured are in README.md.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestration import RunResult, load_scenario, run
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def scenario_run(fmu_paths: dict[str, Path]) -> Callable[[str, str], RunResult]:
+    """Run a scenario variant once per module, with the FMUs of this test session."""
+    cache: dict[tuple[str, str], RunResult] = {}
+    replace = {name: path for name, path in fmu_paths.items()}
+
+    def get(stem: str, variant: str) -> RunResult:
+        key = (stem, variant)
+        if key not in cache:
+            sc = load_scenario(SCENARIOS / f"{stem}.toml", variant)
+            # use the FMUs built by the test session (same sources as fmus/build/)
+            for comp in sc.components.values():
+                comp.fmu = replace[comp.fmu.stem]
+            cache[key] = run(sc)
+            assert cache[key].ok, cache[key].fault
+        return cache[key]
+
+    return get
+
+
+def _position_error(r: RunResult) -> np.ndarray:
+    return np.hypot(np.hypot(r["plant.x"] - r["reference.pos[1]"], r["plant.y"] - r["reference.pos[2]"]),
+                    r["plant.z"] - r["reference.pos[3]"])
+
+
+def test_s1_eso_mpc_holds_the_setpoint_and_the_baseline_is_three_times_worse(scenario_run) -> None:
+    eso, base = scenario_run("s1_setpoint", "eso_mpc"), scenario_run("s1_setpoint", "baseline")
+    rms_eso = eso.metrics["rms_position_error_last10"]
+    # an independent evaluation of the metric from the recorded signals
+    t = eso.time
+    last = t >= 30.0 - 1e-9
+    assert rms_eso == pytest.approx(float(np.sqrt(np.mean(_position_error(eso)[last] ** 2))), rel=1e-12)
+    assert rms_eso <= 0.05
+    assert base.metrics["rms_position_error_last10"] >= 3.0 * rms_eso
+
+
+def test_s1_feedforward_and_model_compensation_agree_on_the_matched_channels(scenario_run) -> None:
+    model, ff = scenario_run("s1_setpoint", "eso_mpc"), scenario_run("s1_setpoint", "eso_mpc_ff")
+    # S1's disturbances are all matched (heave, roll, pitch, yaw): both ways of compensating cancel them
+    for i in (3, 4, 5, 6):
+        d_model, d_ff = model[f"observer.dhat[{i}]"], ff[f"observer.dhat[{i}]"]
+        scale = np.max(np.abs(d_model))
+        assert np.max(np.abs(d_model - d_ff)) <= 0.05 * scale, i
+    assert np.max(np.abs(_position_error(model) - _position_error(ff))) <= 0.01  # m
+    assert ff.metrics["rms_position_error_last10"] == pytest.approx(model.metrics["rms_position_error_last10"],
+                                                                    rel=0.1)
+
+
+def test_s1_pid_with_eso_beats_pid_alone(scenario_run) -> None:
+    pid_eso, pid = scenario_run("s1_setpoint", "pid_eso"), scenario_run("s1_setpoint", "pid")
+    assert pid_eso.metrics["rms_position_error_last10"] < pid.metrics["rms_position_error_last10"]
+
+
+def test_s2_eso_mpc_follows_the_helix_and_the_baseline_does_not(scenario_run) -> None:
+    eso, base = scenario_run("s2_helix", "eso_mpc"), scenario_run("s2_helix", "baseline")
+    assert eso.metrics["rms_position_error"] <= 0.10
+    diverged = not np.all(np.isfinite(_position_error(base))) or base.metrics["max_position_error"] > 10.0
+    assert diverged or base.metrics["rms_position_error"] >= 10.0 * eso.metrics["rms_position_error"]
+
+
+def test_s2_estimates_match_the_applied_ramps_once_they_are_held(scenario_run) -> None:
+    r = scenario_run("s2_helix", "eso_mpc")
+    held = r.time >= 25.0 - 1e-9  # the ramps end at 5 + 20 s
+    m, J = 1.12, (0.038, 0.046, 0.098)
+    applied = {3: r["disturbance.force[3]"] / m, 4: r["disturbance.torque[1]"] / J[0],
+               5: r["disturbance.torque[2]"] / J[1], 6: r["disturbance.torque[3]"] / J[2]}
+    for i, d in applied.items():
+        estimate = r[f"observer.dhat[{i}]"][held]
+        assert np.all(np.abs(estimate - d[held]) <= 0.10 * np.abs(d[held])), i
+
+
+def test_s3_on_s1_needs_six_channels(scenario_run) -> None:
+    eso6, eso4 = scenario_run("s3_setpoint_current", "eso6"), scenario_run("s3_setpoint_current", "eso4")
+    assert eso6.metrics["rms_position_error_last10"] <= 0.05
+    assert eso4.metrics["rms_position_error_last10"] >= 3.0 * eso6.metrics["rms_position_error_last10"]
+    # the 6-channel observer sees the current's drag on the horizontal channels, the 4-channel one cannot
+    assert np.all(eso4["observer.dhat[1]"] == 0.0) and np.max(np.abs(eso6["observer.dhat[1]"][-500:])) > 0.01
+
+
+def test_s3_on_s2_eso6_follows_the_helix(scenario_run) -> None:
+    assert scenario_run("s3_helix_current", "eso6").metrics["rms_position_error"] <= 0.10
