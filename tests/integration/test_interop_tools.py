@@ -20,6 +20,7 @@ The ecos CLI writes its CSV with six decimals, so its tolerance is the rounding,
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -161,8 +162,13 @@ def test_ecos_command_line_tool_needs_and_works_with_the_preflight_environment(e
     import ecospy
 
     sc, ssp, env = exported.sc, exported.ssp, exported.env
-    ecos = Path(ecospy.__file__).parent / "binaries" / "ecos"
+    # ecospy ships the (self-contained) executable without the execute bit: run a copy
+    ecos = tmp_path / "bin" / "ecos"
+    ecos.parent.mkdir()
+    shutil.copy(Path(ecospy.__file__).parent / "binaries" / "ecos", ecos)
     ecos.chmod(0o755)
+    (tmp_path / "run").mkdir()
+    tmp_path = tmp_path / "run"
     cmd = [str(ecos), "simulate", "--path", str(ssp.path), "--stopTime", repr(STOP), "--stepSize", repr(H),
            "--parameterSet", ssp.parameter_set, "--noParallel", "--logLevel", "warn"]
     pf = preflight(sc.components["plant"].fmu)
