@@ -235,10 +235,19 @@ class Execution:
                                         "window": list(spec.window) if spec.window else None}
                             for spec, _ in system.metrics}}))
             if t.size:
-                from .plots import plot_signals
-                for pl, names in system.plots:
-                    files.append(plot_signals(out / pl.file, t, sig, names, units=units, title=pl.title,
-                                              ylabel=pl.ylabel))
+                from .plots import plot_panels, plot_signals
+                for pl, panels in system.plots:
+                    if pl.panels:
+                        files.append(plot_panels(out / pl.file, t, sig, panels, units=units, title=pl.title,
+                                                 panel_specs=pl.panels))
+                        continue
+                    items = panels[0]
+                    if all(name is not None for _, name, _ in items):
+                        files.append(plot_signals(out / pl.file, t, sig, [name for _, name, _ in items], units=units,
+                                                  title=pl.title, ylabel=pl.ylabel))
+                    else:
+                        files.append(plot_panels(out / pl.file, t, sig, panels, units=units, title=pl.title,
+                                                 panel_specs=[_single_panel(pl)]))
         manifest = build_manifest(system, algorithm=algorithm, step=h, status=status, wall_time=wall,
                                   steps_done=steps_done, n_steps=n_steps, fault=str(fault) if fault else None,
                                   files=[str(f.name) for f in files] + (["manifest.json"] if out else []))
@@ -248,6 +257,12 @@ class Execution:
         return RunResult(status=status, time=t, signals=sig, units=units, metrics=metrics, fault=fault,
                          steps_done=steps_done, n_steps=n_steps, wall_time=wall, out_dir=out,
                          loop_time=self.loop_time, files=files, manifest=manifest, system=system)
+
+
+def _single_panel(pl: Any) -> Any:
+    from .scenario import PanelSpec
+
+    return PanelSpec(pl.signals, pl.ylabel)
 
 
 def run(scenario: Scenario | System, out_dir: str | Path | None = None, *,

@@ -77,6 +77,7 @@ __all__ = [
     "ConnectionSpec",
     "EventSpec",
     "MetricSpec",
+    "PanelSpec",
     "PlotSpec",
     "Scenario",
     "SimulationSpec",
@@ -96,7 +97,8 @@ _COMP_KEYS = ("fmu", "step_multiple", "start_values", "direct_feedthrough", "des
 _CONN_KEYS = ("from", "to")
 _REC_KEYS = ("signals",)
 _METRIC_KEYS = ("name", "kind", "expr", "window", "description")
-_PLOT_KEYS = ("file", "signals", "title", "ylabel")
+_PLOT_KEYS = ("file", "signals", "title", "ylabel", "panels")
+_PANEL_KEYS = ("signals", "ylabel", "title", "labels")
 _EVENT_KEYS = ("time", "variable", "value")
 _VARIANT_KEYS = ("description", "simulation", "start_values", "replace")
 _REPLACE_KEYS = ("fmu", "start_values")
@@ -189,13 +191,28 @@ class MetricSpec:
 
 
 @dataclass
+class PanelSpec:
+    """One axis of a plot: signals (names, patterns or expressions of signals) against time."""
+
+    signals: list[str]
+    ylabel: str = ""
+    title: str = ""
+    labels: list[str] = field(default_factory=list)
+
+
+@dataclass
 class PlotSpec:
-    """A PNG plot of recorded signals against time."""
+    """A PNG plot of recorded signals against time: one axis, or a column of ``panels``.
+
+    An entry of ``signals`` is a signal name (``plant.x``), a pattern (``plant.omega_applied[1:4]``,
+    ``disturbance.*``) or an expression of signals as in metrics (``disturbance.force[3] / 1.12``).
+    """
 
     file: str
     signals: list[str]
     title: str = ""
     ylabel: str = ""
+    panels: list[PanelSpec] = field(default_factory=list)
 
 
 @dataclass
@@ -437,8 +454,22 @@ def _parse_plot(i: int, t: Any, file: str) -> PlotSpec:
     _check_keys(t, _PLOT_KEYS, f"[[plots]] #{i}", file)
     if not isinstance(t.get("file"), str) or not t["file"].lower().endswith(".png"):
         raise ScenarioError(f"[[plots]] #{i} needs file = \"name.png\"", file=file, variable="file")
-    return PlotSpec(t["file"], _str_list(t.get("signals"), f"[[plots]] #{i} signals", file),
-                    str(t.get("title", "")), str(t.get("ylabel", "")))
+    panels = []
+    for j, pt in enumerate(t.get("panels", []), start=1):
+        where = f"[[plots]] #{i} panel {j}"
+        pt = _table(pt, where, file)
+        _check_keys(pt, _PANEL_KEYS, where, file)
+        signals = _str_list(pt.get("signals"), f"{where} signals", file)
+        labels = _str_list(pt["labels"], f"{where} labels", file) if "labels" in pt else []
+        if labels and len(labels) != len(signals):
+            raise ScenarioError(f"{where}: 'labels' needs one label per signal ({len(signals)})", file=file,
+                                variable="labels")
+        panels.append(PanelSpec(signals, str(pt.get("ylabel", "")), str(pt.get("title", "")), labels))
+    if panels and "signals" in t:
+        raise ScenarioError(f"[[plots]] #{i}: give 'signals' or 'panels', not both", file=file, variable="panels")
+    signals = [s for p in panels for s in p.signals] if panels else _str_list(t.get("signals"),
+                                                                             f"[[plots]] #{i} signals", file)
+    return PlotSpec(t["file"], signals, str(t.get("title", "")), str(t.get("ylabel", "")), panels)
 
 
 def _parse_event(i: int, t: Any, file: str) -> EventSpec:

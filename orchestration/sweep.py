@@ -464,26 +464,48 @@ def _progress(total: int, enabled: bool, name: str) -> Any:
 
 
 def summary_figure(frame: Any, out_file: str | Path) -> Path | None:
-    """Distribution of every metric per variant (histograms of the successful runs) as a PNG."""
+    """The sweep's summary as a PNG: each metric per variant.
+
+    With exactly one enumerated (grid or list) parameter and no random one, each metric is drawn
+    against that parameter (one line per variant, log axes when the values span a decade);
+    otherwise the distribution of each metric over the successful runs (histograms per variant).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     metric_cols = [c for c in frame.columns if c.startswith("metric:")]
+    param_cols = [c for c in frame.columns if c.startswith("param:")]
     ok = frame[frame["status"] == "ok"] if "status" in frame else frame
     if not metric_cols or ok.empty:
         return None
     fig, axes = plt.subplots(len(metric_cols), 1, figsize=(7, 2.6 * len(metric_cols)), squeeze=False)
+    curve = len(param_cols) == 1 and ok[param_cols[0]].nunique() == len(ok) / max(1, ok["variant"].nunique())
     for ax, col in zip(axes[:, 0], metric_cols, strict=True):
-        values = ok[col].astype(float)
-        finite = values[np.isfinite(values)]
-        bins = np.histogram_bin_edges(finite, bins=20) if len(finite) else 10
-        for variant, group in ok.groupby("variant"):
-            data = group[col].astype(float)
-            ax.hist(data[np.isfinite(data)], bins=bins, alpha=0.6, label=f"{variant or 'base'} (n={len(data)})")
-        ax.set_xlabel(col.removeprefix("metric:"))
-        ax.set_ylabel("runs")
+        if curve:
+            x = param_cols[0]
+            for variant, group in ok.groupby("variant"):
+                g = group.sort_values(x)
+                ax.plot(g[x].astype(float), g[col].astype(float), "o-", label=variant or "base")
+            xs = ok[x].astype(float)
+            if xs.min() > 0 and xs.max() / xs.min() >= 10:
+                ax.set_xscale("log")
+            ys = ok[col].astype(float)
+            if ys.min() > 0 and ys.max() / ys.min() >= 10:
+                ax.set_yscale("log")
+            ax.set_xlabel(x.removeprefix("param:"))
+            ax.set_ylabel(col.removeprefix("metric:"), fontsize=8)
+            ax.grid(True, alpha=0.3, which="both")
+        else:
+            values = ok[col].astype(float)
+            finite = values[np.isfinite(values)]
+            bins = np.histogram_bin_edges(finite, bins=20) if len(finite) else 10
+            for variant, group in ok.groupby("variant"):
+                data = group[col].astype(float)
+                ax.hist(data[np.isfinite(data)], bins=bins, alpha=0.6, label=f"{variant or 'base'} (n={len(data)})")
+            ax.set_xlabel(col.removeprefix("metric:"))
+            ax.set_ylabel("runs")
         ax.legend(fontsize=8)
     failed = int((frame["status"] != "ok").sum()) if "status" in frame else 0
     fig.suptitle(f"{len(ok)} successful runs, {failed} failed")

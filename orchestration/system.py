@@ -44,7 +44,7 @@ from typing import Any
 
 from .errors import ScenarioError, ScenarioWarning, suggest
 from .metrics import ParsedExpression, parse_expression
-from .scenario import MetricSpec, PlotSpec, Scenario, _check_simulation
+from .scenario import MetricSpec, PanelSpec, PlotSpec, Scenario, _check_simulation
 
 __all__ = [
     "Connection",
@@ -321,7 +321,8 @@ class System:
     events : list of ScheduledSet
     metrics : list of (MetricSpec, ParsedExpression)
         Metrics with their checked expressions (their signals are recorded).
-    plots : list of (PlotSpec, list of str)
+    plots : list of (PlotSpec, list of panels)
+        Each panel a list of (label, signal name or None, parsed expression or None).
         Plots with the signal names their patterns matched.
     warnings : list of str
     """
@@ -334,7 +335,7 @@ class System:
     recorded: list[Ref]
     events: list[ScheduledSet] = field(default_factory=list)
     metrics: list[tuple[MetricSpec, ParsedExpression]] = field(default_factory=list)
-    plots: list[tuple[PlotSpec, list[str]]] = field(default_factory=list)
+    plots: list[tuple[PlotSpec, list[list[PlotItem]]]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
 
     def signal_names(self) -> list[str]:
@@ -429,6 +430,38 @@ def resolve_names(text: str, interfaces: Mapping[str, FMUInterface], *, file: st
     pool = _candidates(itf, causality)
     raise ScenarioError(f"{where}: component '{comp}' ({itf.model_name}) has no variable '{var}'", file=file,
                         component=comp, variable=var, suggestions=suggest(var, pool))
+
+
+PlotItem = tuple[str, str | None, ParsedExpression | None]
+"""(legend label, recorded signal name or None, parsed expression or None) of one line of a plot."""
+
+
+def _is_expression(text: str) -> bool:
+    """An operator, a call or a space outside index brackets; a '*' right after '.' is a pattern."""
+    bare = re.sub(r"\[[^\]]*\]", "", text)
+    return bool(re.search(r"[\s+\-/()%]|(?<!\.)\*", bare))
+
+
+def _plot_items(panel: PanelSpec, interfaces: Mapping[str, FMUInterface], file: str,
+                where: str) -> tuple[list[PlotItem], list[Ref]]:
+    """Lines of one plot panel and the signals they need: names, patterns, or expressions of signals."""
+    items: list[PlotItem] = []
+    refs: list[Ref] = []
+    for i, text in enumerate(panel.signals):
+        label = panel.labels[i] if panel.labels else None
+        if _is_expression(text):
+            parsed = parse_expression(text, where=where, file=file)
+            for name in parsed.signals.values():
+                refs += resolve_names(name, interfaces, file=file, where=where)
+            items.append((label or text, None, parsed))
+            continue
+        found = _resolve_pattern(text, interfaces, file, where)
+        refs += found
+        if label and len(found) != 1:
+            raise ScenarioError(f"{where}: label '{label}' given for '{text}', which is {len(found)} signals",
+                                file=file, variable=text)
+        items += [(label or r.name, r.name, None) for r in found]
+    return items, refs
 
 
 def _resolve_pattern(text: str, interfaces: Mapping[str, FMUInterface], file: str, where: str) -> list[Ref]:
@@ -683,9 +716,12 @@ def build_system(scenario: Scenario, interfaces: Mapping[str, FMUInterface] | No
             recorded += _resolve_pattern(pat, interfaces, file, "recording.signals")
     plots = []
     for pl in scenario.plots:
-        refs = [r for pat in pl.signals for r in _resolve_pattern(pat, interfaces, file, f"plot '{pl.file}'")]
-        recorded += refs
-        plots.append((pl, list(dict.fromkeys(r.name for r in refs))))
+        panels = []
+        for panel in pl.panels or [PanelSpec(pl.signals, pl.ylabel, pl.title)]:
+            items, refs = _plot_items(panel, interfaces, file, f"plot '{pl.file}'")
+            recorded += refs
+            panels.append(items)
+        plots.append((pl, panels))
     metrics = []
     for m in scenario.metrics:
         where = f"metric '{m.name}'"
