@@ -141,3 +141,26 @@ def test_s1_baseline_variant_exported_runs_in_libcosim(s1):
                           str(out), *SIGNALS], capture_output=True, text=True, env=s1.env, timeout=900)
     assert res.returncode == 0, res.stderr
     _check(ours, _read_csv(out), "libcosim (baseline)")
+
+
+def test_s1_as_written_round_trips_through_ssp(s1):
+    """The file's S1 unchanged (its algorithm, schedule, seed, metrics): export, import, identical results."""
+    from orchestration.ssp import import_ssp
+
+    text = (ROOT / "scenarios" / "s1_setpoint.toml").read_text().replace('"../fmus/build/', f'"{s1.build}/')
+    (s1.dir / "as_written").mkdir()
+    path = s1.dir / "as_written" / "s1_setpoint.toml"
+    path.write_text(text)
+    original = load_scenario(path)
+    ssp = export_ssp(original, s1.dir / "as_written" / "s1.ssp")
+    imported = import_ssp(ssp.path)
+    assert imported.simulation == original.simulation
+    assert {n: c.step_multiple for n, c in imported.components.items()} == \
+        {n: c.step_multiple for n, c in original.components.items()}
+    a, b = run(original, raise_on_fault=True), run(imported, raise_on_fault=True)
+    assert list(a.signals) == list(b.signals) and a.metrics.keys() == b.metrics.keys()
+    for name, values in a.signals.items():
+        if name.endswith(("solve_time", "wall_time")):  # measured wall-clock time, not simulated
+            continue
+        np.testing.assert_array_equal(b[name], values, err_msg=name)
+    assert a.metrics == b.metrics
