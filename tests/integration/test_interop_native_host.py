@@ -1,7 +1,8 @@
 """One of our FMUs in a process that is not Python: a minimal FMI 2.0 host compiled with the system C compiler.
 
 The host (``native_host/fmi2_host.c``) loads ``UUVPlant`` with ``dlopen``, feeds it a planned input
-sequence and prints the outputs at every communication point. It runs with exactly the environment
+sequence (with Real, Boolean and String start values) and prints the outputs at every
+communication point. It runs with exactly the environment
 :func:`orchestration.preflight.preflight` returns, and its outputs are compared with the same
 input sequence run through fmpy in this (Python) process.
 
@@ -59,6 +60,7 @@ def _inputs() -> np.ndarray:
 
 def _plan(path: Path, vr: dict[str, int], u: np.ndarray) -> None:
     lines = [f"step {H!r}", f"steps {N}", "param {} {!r}".format(vr["m"], 1.15),
+             "bparam {} 1".format(vr["hydro"]), "sparam {} paper_literal".format(vr["parameter_set"]),
              f"inputs {len(INPUTS)} " + " ".join(str(vr[n]) for n in INPUTS),
              f"outputs {len(OUTPUTS)} " + " ".join(str(vr[n]) for n in OUTPUTS)]
     lines += [" ".join(repr(float(x)) for x in row) for row in u]
@@ -67,7 +69,7 @@ def _plan(path: Path, vr: dict[str, int], u: np.ndarray) -> None:
 
 def _fmpy_run(open_fmu, u: np.ndarray) -> np.ndarray:
     fmu = open_fmu("UUVPlant")
-    fmu.initialize(real={"m": 1.15})
+    fmu.initialize(real={"m": 1.15}, boolean={"hydro": True}, string={"parameter_set": "paper_literal"})
     vin, vout = fmu.vrs(INPUTS), fmu.vrs(OUTPUTS)
     rows = []
     for k in range(N + 1):

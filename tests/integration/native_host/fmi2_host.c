@@ -8,6 +8,9 @@
  *   step H            communication step, s
  *   steps N           number of steps
  *   param VR VALUE    a Real start value (repeatable), set before initialisation
+ *   iparam VR VALUE   an Integer start value (repeatable)
+ *   bparam VR 0|1     a Boolean start value (repeatable)
+ *   sparam VR TEXT    a String start value without blanks (repeatable)
  *   inputs K VR...    value references of the Real inputs
  *   outputs M VR...   value references of the Real outputs
  *   then N lines of K numbers: the inputs held over each step
@@ -78,9 +81,13 @@ int main(int argc, char **argv) {
     if (!plan) { perror("plan"); return 1; }
     double h = 0.0;
     long steps = 0;
-    int n_in = 0, n_out = 0, n_par = 0;
-    fmi2ValueReference vr_in[MAXV], vr_out[MAXV], vr_par[MAXV];
+    int n_in = 0, n_out = 0, n_par = 0, n_ipar = 0, n_bpar = 0, n_spar = 0;
+    fmi2ValueReference vr_in[MAXV], vr_out[MAXV], vr_par[MAXV], vr_ipar[MAXV], vr_bpar[MAXV], vr_spar[MAXV];
     fmi2Real par[MAXV];
+    fmi2Integer ipar[MAXV];
+    fmi2Boolean bpar[MAXV];
+    static char stext[MAXV][256];
+    fmi2String spar[MAXV];
     char key[32];
     while (fscanf(plan, "%31s", key) == 1) {
         if (!strcmp(key, "step")) {
@@ -90,6 +97,17 @@ int main(int argc, char **argv) {
         } else if (!strcmp(key, "param")) {
             if (n_par >= MAXV || fscanf(plan, "%u %lf", &vr_par[n_par], &par[n_par]) != 2) return 1;
             n_par++;
+        } else if (!strcmp(key, "iparam")) {
+            if (n_ipar >= MAXV || fscanf(plan, "%u %d", &vr_ipar[n_ipar], &ipar[n_ipar]) != 2) return 1;
+            n_ipar++;
+        } else if (!strcmp(key, "bparam")) {
+            int b;
+            if (n_bpar >= MAXV || fscanf(plan, "%u %d", &vr_bpar[n_bpar], &b) != 2) return 1;
+            bpar[n_bpar++] = b ? fmi2True : fmi2False;
+        } else if (!strcmp(key, "sparam")) {
+            if (n_spar >= MAXV || fscanf(plan, "%u %255s", &vr_spar[n_spar], stext[n_spar]) != 2) return 1;
+            spar[n_spar] = stext[n_spar];
+            n_spar++;
         } else if (!strcmp(key, "inputs")) {
             if (fscanf(plan, "%d", &n_in) != 1 || n_in > MAXV) return 1;
             for (int i = 0; i < n_in; i++) if (fscanf(plan, "%u", &vr_in[i]) != 1) return 1;
@@ -110,6 +128,9 @@ int main(int argc, char **argv) {
     LOAD(fmi2EnterInitializationModeTYPE *, fmi2EnterInitializationMode)
     LOAD(fmi2ExitInitializationModeTYPE *, fmi2ExitInitializationMode)
     LOAD(fmi2SetRealTYPE *, fmi2SetReal)
+    LOAD(fmi2SetIntegerTYPE *, fmi2SetInteger)
+    LOAD(fmi2SetBooleanTYPE *, fmi2SetBoolean)
+    LOAD(fmi2SetStringTYPE *, fmi2SetString)
     LOAD(fmi2GetRealTYPE *, fmi2GetReal)
     LOAD(fmi2DoStepTYPE *, fmi2DoStep)
     LOAD(fmi2TerminateTYPE *, fmi2Terminate)
@@ -119,6 +140,9 @@ int main(int argc, char **argv) {
     fmi2Component c = fmi2Instantiate("native", fmi2CoSimulation, guid, uri, &callbacks, fmi2False, fmi2False);
     if (!c) { fprintf(stderr, "fmi2Instantiate returned NULL\n"); return 2; }
     if (n_par) CHECK(fmi2SetReal(c, vr_par, n_par, par));
+    if (n_ipar) CHECK(fmi2SetInteger(c, vr_ipar, n_ipar, ipar));
+    if (n_bpar) CHECK(fmi2SetBoolean(c, vr_bpar, n_bpar, bpar));
+    if (n_spar) CHECK(fmi2SetString(c, vr_spar, n_spar, spar));
     CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
     CHECK(fmi2EnterInitializationMode(c));
     CHECK(fmi2ExitInitializationMode(c));
