@@ -91,7 +91,7 @@ ALGORITHMS = ("gauss-seidel", "jacobi")
 METRIC_KINDS = ("rms", "max", "min", "mean", "final", "integral")
 
 _TOP_KEYS = ("name", "description", "simulation", "components", "connections", "recording",
-             "metrics", "plots", "events", "variants")
+             "metrics", "plots", "events", "variants", "fleet")
 _SIM_KEYS = ("start", "stop", "step", "algorithm", "seed", "seed_to", "check_finite")
 _COMP_KEYS = ("fmu", "step_multiple", "start_values", "direct_feedthrough", "description")
 _CONN_KEYS = ("from", "to")
@@ -497,6 +497,10 @@ def parse_scenario(data: Mapping[str, Any], path: Path | None = None) -> Scenari
     file = str(path) if path is not None else "<scenario>"
     base = path.parent if path is not None else Path.cwd()
     _check_keys(data, _TOP_KEYS, "the top level", file)
+    if "fleet" in data:
+        from .fleet import expand_fleet
+
+        data = expand_fleet(data, file)
     if "simulation" not in data:
         raise ScenarioError("missing [simulation] table", file=file, variable="simulation")
     sim = _parse_simulation(data["simulation"], file)

@@ -1,8 +1,9 @@
 """The paper's scenarios end to end: the five FMUs under the orchestrator, as `make demo` runs them.
 
 Each run is the scenario file in scenarios/ with one of its variants, through fmpy and the Gauss-Seidel
-master (plant, disturbance, observer and reference at 10 ms; the MPC FMU, called every step, re-solves every 50 ms). The bounds
-are the claims of the issue (and of the paper, for S1 and S2); the numbers measured are in README.md.
+master (plant, disturbance, observer and reference at 10 ms; the MPC FMU, called every step, re-solves
+every 50 ms). The bounds are the claims of the issue (and of the paper, for S1 and S2); the numbers
+measured are in README.md.
 """
 
 from __future__ import annotations
