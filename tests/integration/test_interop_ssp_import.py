@@ -282,15 +282,15 @@ to = "integrator.u"
 """
 
 
-def test_multirate_semantics_of_libcosim_and_of_our_jacobi_master(c_fmus, tmp_path):
-    """A slow source (every m = 5 base steps) feeding a fast integrator, in libcosim and in our Jacobi master.
+def test_multirate_semantics_of_libcosim_ecos_and_our_jacobi_master(c_fmus, tmp_path):
+    """A slow source (every m = 5 base steps) feeding a fast integrator, in libcosim, ecos and our Jacobi master.
 
     libcosim (``fixed_step_algorithm``: a connection is transferred when the step counter is a
     multiple of lcm(m_source, m_target)) shows the slow output ``y(t_j + m h)`` from ``t_j + m h``
     on: the integrator's input over ``[t_k, t_k+1]`` is ``y(m floor(k / m) h)``. Our master shows it
-    from the next base step (``t_j + h``): the input is ``y(m ceil(k / m) h)``. Both recurrences are
-    checked exactly; they are different semantics, so multi-rate runs are compared with libcosim
-    only after accounting for this.
+    from the next base step (``t_j + h``): the input is ``y(m ceil(k / m) h)``; so does ecos 0.7.2
+    (it reads ``osp:StepSizeHint`` from the SSP). The recurrences are checked exactly; libcosim's
+    differs from ours, so multi-rate runs are compared with libcosim only after accounting for this.
     """
     import subprocess
     import sys
@@ -323,3 +323,12 @@ def test_multirate_semantics_of_libcosim_and_of_our_jacobi_master(c_fmus, tmp_pa
     np.testing.assert_allclose(lc["integrator.x"], integrate(y[m * (k // m)]), rtol=0, atol=1e-14)
     # the two differ by far more than rounding
     assert np.max(np.abs(lc["integrator.x"] - ours["integrator.x"])) > 1e-3
+
+    # ecos 0.7.2 reads the step size hint too, with our rule: the slow output is visible from the next base step
+    out = tmp_path / "ecos.csv"
+    res = subprocess.run([sys.executable, str(HERE / "interop_runners" / "run_ecos.py"), str(ssp.path), repr(H),
+                          "0.4", ssp.parameter_set, str(out), "sine.y", "integrator.x"], capture_output=True,
+                         text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    ec = np.genfromtxt(out, delimiter=",", names=True, deletechars="")
+    np.testing.assert_allclose(ec["integrator.x"], integrate(y[m * np.ceil(k / m).astype(int)]), rtol=0, atol=1e-14)
