@@ -1,31 +1,52 @@
-# The make script of uuv-cosim. Every target works from a clean clone on a fresh machine.
+# The make script of uuv-cosim. Every target works from a clean clone on a fresh machine:
+# `make demo` sets everything up (virtual environment, FMUs) and runs scenario S1; `make test` runs the tests.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 BUILD := fmus/build
+INSTALLED := $(VENV)/.installed
 FMU_SOURCES := $(wildcard fmus/*.py) $(wildcard components/*.py) fmus/requirements.txt
+CLI := $(PY) -m orchestration.cli
 
-.PHONY: setup fmus test test-fast lint bench demo compare clean
+.PHONY: setup fmus test lint bench demo compare study sweep clean
 
-$(PY):
-	$(PYTHON) -m venv $(VENV)
+$(INSTALLED): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install -e '.[test]'
+	touch $@
 
 # Virtual environment in .venv with the project installed editable, tests and tools included.
-setup: $(PY)
-	$(PY) -m pip install -e '.[test]'
+setup: $(INSTALLED)
 
-$(BUILD)/.stamp: $(FMU_SOURCES)
+$(BUILD)/.stamp: $(INSTALLED) $(FMU_SOURCES)
 	$(PY) -m fmus.build --out $(BUILD)
 	touch $@
 
 # Build every FMU into fmus/build/ with pythonfmu (each bundles the components code it needs).
 fmus: $(BUILD)/.stamp
 
-test:
+# The main job: S1 (ESO + MPC) through the five FMUs; CSV, manifest, metrics and figures in results/s1/.
+demo: fmus
+	$(CLI) run scenarios/s1_setpoint.toml --out results/s1
+
+# Every variant of S1, S2 and S3 with a Markdown report per scenario in results/compare/.
+compare: fmus
+	for s in s1_setpoint s2_helix s3_setpoint_current s3_helix_current; do \
+	  $(CLI) compare scenarios/$$s.toml --out results/compare/$$s || exit 1; done
+
+# S1 at communication steps of 1, 5, 10, 20 and 50 ms (a sweep on a local Dask cluster).
+study: fmus
+	$(CLI) sweep scenarios/sweeps/step_study.toml --out results/sweeps/step_study
+
+# Model-mismatch Monte-Carlo: ESO + MPC against the baseline with random plant parameters.
+sweep: fmus
+	$(CLI) sweep scenarios/sweeps/model_mismatch.toml --out results/sweeps/model_mismatch
+
+test: setup
 	$(PY) -m pytest -q
 
-lint:
+lint: setup
 	$(VENV)/bin/ruff check .
 
 bench: fmus
