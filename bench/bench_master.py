@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import statistics
 import subprocess
 import sys
@@ -285,20 +286,26 @@ def bench(spec: dict, steps: int, repeats: int) -> tuple[dict[str, tuple[float, 
     system = orchestration.build_system(scenario_of(spec, steps), emit_warnings=False)
     out = {}
     finals: dict[str, list[float]] = {}
-    for name, fn in PATHS.items():
-        samples = []
-        for _ in range(repeats):
+    samples: dict[str, list[float]] = {name: [] for name in PATHS}
+    dead: set[str] = set()
+    # round robin over the paths, so that a change of machine load spreads over all of them
+    for _ in range(repeats):
+        for name, fn in PATHS.items():
+            if name in dead:
+                continue
             try:
                 r = fn(spec, system, steps)
             except Exception as exc:  # an engine that cannot run these FMUs is reported, not fatal
                 print(f"  {name}: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
                 r = None
             if r is None:
-                break
-            samples.append(r[0] / steps)
+                dead.add(name)
+                continue
+            samples[name].append(r[0] / steps)
             finals[name] = r[1]
-        if samples:
-            out[name] = (statistics.median(samples), min(samples), max(samples))
+    for name, xs in samples.items():
+        if xs:
+            out[name] = (statistics.median(xs), min(xs), max(xs))
             print(f"  {name:14s} {out[name][0] * 1e6:9.1f} us/step  (min {out[name][1] * 1e6:.1f}, "
                   f"max {out[name][2] * 1e6:.1f})", flush=True)
     dev = {}
@@ -313,17 +320,18 @@ def bench(spec: dict, steps: int, repeats: int) -> tuple[dict[str, tuple[float, 
 def table(title: str, res: tuple[dict, dict], steps: int, n_fmus: int) -> str:
     times, dev = res
     base = times["plain"][0]
+    base_min = times["plain"][1]
     lines = [f"**{title}** ({n_fmus} FMUs, {steps} steps)", "",
-             "| path | time per base step | ratio to plain loop | spread (min-max) | final values vs |",
-             "|---|---|---|---|---|"]
+             "| path | time per base step (median) | ratio to plain loop | min | ratio of minima | final values vs |",
+             "|---|---|---|---|---|---|"]
     labels = {"plain": "plain Python loop over the slave classes, GS (limit)",
               "fmpy": "bare fmpy loop (FMU2Slave lists), GS", "master": "orchestration master, Gauss-Seidel",
               "master-jacobi": "orchestration master, Jacobi", "libcosimpy": "libcosimpy (libcosim C++, fixed step)",
               "ecospy": "ecospy (ecos C++, fixed step)"}
-    for k, (med, lo, hi) in times.items():
+    for k, (med, lo, _hi) in times.items():
         check = f"{REFERENCE[k]}: {dev[k]:.1e}" if k in dev and REFERENCE[k] != k else "reference"
-        lines.append(f"| {labels[k]} | {med * 1e6:.1f} µs | {med / base:.2f} | {lo * 1e6:.1f}-{hi * 1e6:.1f} µs "
-                     f"| {check} |")
+        lines.append(f"| {labels[k]} | {med * 1e6:.1f} µs | {med / base:.2f} | {lo * 1e6:.1f} µs | "
+                     f"{lo / base_min:.2f} | {check} |")
     return "\n".join(lines)
 
 
@@ -346,11 +354,15 @@ def main() -> None:
         if uuv_spec is not None:
             print("uuv system:")
             uuv = bench(uuv_spec, args.uuv_steps, args.repeats)
+    load = os.getloadavg()[0]
     body = ["## Master algorithm overhead", "",
             "`bench/bench_master.py`: the same FMUs and connections stepped by four paths; per base step, "
-            f"median of {args.repeats} runs (loop only: instantiation and initialisation excluded). "
+            f"median and minimum of {args.repeats} runs, taken round robin over the paths (loop only: "
+            "instantiation and initialisation excluded). "
             "Every path records every output each step into a preallocated array.",
-            f"Machine: {machine()}.", "", table("toy: source -> gain -> integrator -> gain", toy, args.steps, 4)]
+            f"Machine: {machine()}; load average {load:.1f} at the start (other jobs share the 2 cores: "
+            "the minima are the better estimate of each path's own cost).", "",
+            table("toy: source -> gain -> integrator -> gain", toy, args.steps, 4)]
     if uuv is not None:
         body += ["", table("uuv: Disturbance -> UUVPlant", uuv, args.uuv_steps, 2)]
     body += ["",

@@ -395,6 +395,8 @@ class FMUSlave:
                 self.log.append(f"[master] freeLibrary failed: {exc}")
         self._instantiated = False
         _LIVE.discard(self)
+        if self.name in _LOGGERS:
+            _LOGGERS[self.name].discard(self)
         shutil.rmtree(self._unzipdir, ignore_errors=True)
 
     def __del__(self) -> None:
