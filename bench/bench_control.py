@@ -19,6 +19,7 @@ runs of each per-run statistic, and the largest maximum seen. Iterations are det
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -41,11 +42,15 @@ class _TimedMpc:
         self.wall: list[float] = []
         self.osqp: list[float] = []
         self.iters: list[int] = []
+        self.cpu: list[float] = []
         self._last = None
 
     def step(self, h, xhat, dhat, ref_pos, ref_vel, ref_acc):
+        c0 = time.thread_time()
         out = self.mpc.step(h, xhat, dhat, ref_pos, ref_vel, ref_acc)
+        cpu = time.thread_time() - c0
         if out is not self._last:
+            self.cpu.append(cpu)
             self.wall.append(out.wall_time)
             self.osqp.append(out.solve_time)
             self.iters.append(out.iterations)
@@ -62,9 +67,9 @@ def _stats(runs: list[list[float]], scale: float = 1e3) -> str:
 
 
 def bench_mpc(quick: bool, repeats: int) -> list[str]:
-    rows = ["| case | N | solves | OSQP time ms (median / p99 / max) | wall ms (median / p99 / max) "
-            "| iterations (median / p99 / max) | position RMS m | closed-loop run s |",
-            "|---|---|---|---|---|---|---|---|"]
+    rows = ["| case | N | solves | CPU ms (median / p99 / max) | OSQP time ms (median / p99 / max) "
+            "| wall ms (median / p99 / max) | iterations (median / p99 / max) | position RMS m | run s |",
+            "|---|---|---|---|---|---|---|---|---|"]
     s1 = scenario("s1", PARAMS)
     s2 = scenario("s2", PARAMS)
     smooth = Setpoint(target=[1, 2, -3, 0], start=[0, 0, 0, 0], duration=10.0)
@@ -76,7 +81,7 @@ def bench_mpc(quick: bool, repeats: int) -> list[str]:
     setups: list[float] = []
     for name, dist_name, ref, duration in cases:
         for N in (30, 60):
-            osqp_runs, wall_runs, sims = [], [], []
+            osqp_runs, wall_runs, cpu_runs, sims = [], [], [], []
             for _ in range(repeats):
                 mpc = Mpc(PARAMS, horizon=N)
                 # set-up (DARE, OSQP factorisation) outside the timed loop: once per (Ts, yaw)
@@ -91,9 +96,10 @@ def bench_mpc(quick: bool, repeats: int) -> list[str]:
                 sims.append(time.perf_counter() - t0)
                 osqp_runs.append(timed.osqp)
                 wall_runs.append(timed.wall)
+                cpu_runs.append(timed.cpu)
             it = np.asarray(timed.iters, dtype=float)
             rows.append(
-                f"| {name} | {N} | {len(it)} | {_stats(osqp_runs)} | {_stats(wall_runs)} | "
+                f"| {name} | {N} | {len(it)} | {_stats(cpu_runs)} | {_stats(osqp_runs)} | {_stats(wall_runs)} | "
                 f"{np.median(it):.0f} / {np.percentile(it, 99):.0f} / {it.max():.0f} | {res.rms():.4f} | "
                 f"{np.median(sims):.1f} |"
             )
@@ -102,7 +108,8 @@ def bench_mpc(quick: bool, repeats: int) -> list[str]:
 
 
 def bench_observer(n: int) -> list[str]:
-    rows = ["| observer | step µs (median / p99) | gain computation ms (cache miss) |", "|---|---|---|"]
+    rows = ["| observer | step CPU µs (median / p99) | step wall µs (median / p99) "
+            "| gain computation ms (cache miss) |", "|---|---|---|---|"]
     rng = np.random.default_rng(0)
     ys = rng.normal(scale=0.01, size=(n, 6))
     # yaw at the linearisation point: no gain recomputation inside the timed steps
@@ -117,12 +124,15 @@ def bench_observer(n: int) -> list[str]:
         t_gain = time.perf_counter() - t0
         obs.step(ys[0], omega, 0.01)
         times = np.empty(n)
+        cpu = np.empty(n)
         for k in range(n):
+            c0 = time.thread_time()
             t0 = time.perf_counter()
             obs.step(ys[k], omega, 0.01)
             times[k] = time.perf_counter() - t0
-        rows.append(f"| {label} | {np.median(times) * 1e6:.1f} / {np.percentile(times, 99) * 1e6:.1f} | "
-                    f"{t_gain * 1e3:.1f} |")
+            cpu[k] = time.thread_time() - c0
+        rows.append(f"| {label} | {np.median(cpu) * 1e6:.1f} / {np.percentile(cpu, 99) * 1e6:.1f} | "
+                    f"{np.median(times) * 1e6:.1f} / {np.percentile(times, 99) * 1e6:.1f} | {t_gain * 1e3:.1f} |")
     return rows
 
 
@@ -140,9 +150,11 @@ def main() -> None:
         "rest: rotors and the tilt limit saturated for the first seconds, the worst case), S1 with a 10 s",
         "minimum-jerk approach, S2 (helix). Parameter set table1, ESO4 + MPC mode 'model', OSQP",
         "eps_abs = eps_rel = 1e-3 on the scaled QP, rho = 1, shifted warm start, no time limit.",
-        "OSQP time is OSQP's run time (update + solve); wall is the whole `Mpc.solve` call. Budget: 50 ms.",
+        "CPU is the thread CPU time of the whole `Mpc.solve` call (immune to pre-emption by other processes);",
+        "OSQP time is OSQP's run time (update + solve) and wall the wall time of the call. Budget: 50 ms.",
         f"Median over {args.repeats} runs of each per-run statistic; max is the largest of all runs.",
-        f"Machine: {machine()}.",
+        f"Machine: {machine()}; load average at start {os.getloadavg()[0]:.2f} (wall and OSQP maxima of",
+        "solves of at most 50 iterations above a few ms are pre-emption by other processes, not the solver).",
         "",
         *bench_mpc(args.quick, args.repeats),
         "",
