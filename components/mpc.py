@@ -420,6 +420,9 @@ class Mpc:
     ) -> MpcResult:
         """Solve the MPC once; never raises on numerical failure (see :class:`MpcStatus`).
 
+        Non-finite values give the safe command with status BAD_INPUT; only arrays of the wrong shape
+        (a wiring error, not a run-time condition) raise :class:`InputError`.
+
         Parameters
         ----------
         xhat : (12,) state estimate, DESIGN state order.
@@ -448,6 +451,8 @@ class Mpc:
             return self._fallback(MpcStatus.BAD_INPUT, 0, 0.0, t_start)
 
         st = self.structure(Ts, float(ref_pos[3]) if preview is None else float(np.asarray(preview[0])[0, 3]))
+        # the shifted warm start only makes sense if this structure made the previous solve
+        continuing = st is self._active
         self._active = st
         pos, vel, acc = self._preview(Ts, st.N, ref_pos, ref_vel, ref_acc, preview)
         x0 = xhat.copy()
@@ -479,7 +484,7 @@ class Mpc:
 
         try:
             st.solver.update(q=q, l=l, u=u)
-            if st.last_z is not None:
+            if continuing and st.last_z is not None:
                 # warm start from the last solution advanced by one stage (the solves are Ts apart)
                 st.solver.warm_start(x=st.last_z[st.perm_z], y=st.last_y[st.perm_y])
             res = st.solver.solve(raise_error=False)
