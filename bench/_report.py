@@ -12,7 +12,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "benchmarks.md"
-HEADER = "# Benchmarks\n\nEach section is written by `make bench` (the script named in it); numbers are medians of repeated runs.\n"
+HEADER = ("# Benchmarks\n\nEach section is written by `make bench` (the script named in it); "
+          "numbers are medians of repeated runs.\n")
 
 
 def machine() -> str:

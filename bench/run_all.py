@@ -19,7 +19,8 @@ def main(argv: list[str]) -> int:
         wanted = {f"bench_{name}.py" for name in argv}
         unknown = wanted - {s.name for s in scripts}
         if unknown:
-            print(f"unknown benchmark(s) {sorted(unknown)}; available: {[s.stem[6:] for s in scripts]}", file=sys.stderr)
+            names = [s.stem[6:] for s in scripts]
+            print(f"unknown benchmark(s) {sorted(unknown)}; available: {names}", file=sys.stderr)
             return 2
         scripts = [s for s in scripts if s.name in wanted]
     status = 0
