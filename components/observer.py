@@ -97,10 +97,12 @@ class ExtendedStateObserver:
     method : str
         "bandwidth" (pole placement, one cluster per chain) or "kalman" (steady-state Kalman gain).
     bandwidth_position, bandwidth_attitude : float or (3,)
-        Observer bandwidths ω_o of the x, y, z and phi, theta, psi chains, rad/s (defaults 10 and 20).
-        With the 6-channel ESO and the MPC in mode 'model', 6/18 rad/s let a slow oscillation grow in
-        S2 once the held yaw disturbance makes the rotor gyroscopic coupling Jrw Ω_r (p, q) large
-        (limit cycle near 8 cm after 60 s); 8/20 grew more slowly; 10/20 stayed at 0.3 mm for 160 s.
+        Observer bandwidths ω_o of the x, y, z and phi, theta, psi chains, rad/s (defaults 6 and 18,
+        DESIGN.md's prototype). With 6 channels, the MPC in mode 'model' and the rigid body (no
+        hydrodynamic damping), 6/18 let a slow oscillation grow in S2 once the held yaw disturbance makes
+        the rotor gyroscopic coupling Jrw Ω_r (p, q) large (limit cycle near 8 cm after 60 s); 8/20 grew
+        more slowly; 10/20 stayed at 0.3 mm for 160 s. With 4 channels, or with hydrodynamics on, 6/18
+        stayed stable. Prefer 10/20 for the 6-channel ESO.
     spread : float
         Relative spread of the poles within a cluster (default 0: all poles of a chain at -ω).
     process_noise : (n,) or None
@@ -120,8 +122,8 @@ class ExtendedStateObserver:
         channels: int = 4,
         extended: bool = True,
         method: str = "bandwidth",
-        bandwidth_position: float | NDArray = 10.0,
-        bandwidth_attitude: float | NDArray = 20.0,
+        bandwidth_position: float | NDArray = 6.0,
+        bandwidth_attitude: float | NDArray = 18.0,
         spread: float = 0.0,
         process_noise: NDArray | None = None,
         measurement_noise: NDArray | None = None,
