@@ -647,8 +647,16 @@ def build_system(scenario: Scenario, interfaces: Mapping[str, FMUInterface] | No
             comp, var = _split(target, interfaces, file, "simulation.seed_to")
             start_values[comp].setdefault(var, sim.seed)
     instances: dict[str, Instance] = {}
+    n_steps = round((sim.stop - sim.start) / sim.step)
     for i, (n, c) in enumerate(scenario.components.items()):
         itf = interfaces[n]
+        if n_steps % c.step_multiple and not itf.can_handle_variable_step:
+            # the master shortens the last macro step to end at the stop time
+            raise ScenarioError(
+                f"the run has {n_steps} base steps, not a multiple of step_multiple = {c.step_multiple}, and the FMU "
+                f"cannot change its communication step (canHandleVariableCommunicationStepSize=false); choose a "
+                f"stop time that is a multiple of {c.step_multiple * sim.step:g} s", file=file, component=n,
+                variable="step_multiple")
         deps = dict(itf.dependencies)
         if c.direct_feedthrough is False:
             deps = {o: frozenset() for o in deps}

@@ -198,3 +198,15 @@ def test_seed_is_bound_to_parameters_unless_given_explicitly():
     with pytest.raises(ScenarioError) as info:
         build_system(sc, {"d1": dist, "d2": dist}, emit_warnings=False)
     assert "seed" in info.value.suggestions
+
+
+def test_shortened_last_step_refused_for_fixed_step_fmu():
+    fixed = interface("Fixed", [var("y", 0, "output")])
+    fixed.can_handle_variable_step = False
+    comps = {"f": {"fmu": "f.fmu", "step_multiple": 3}}
+    sc = parse_scenario({"simulation": {"stop": 1.0, "step": 0.1}, "components": comps}, FILE)
+    with pytest.raises(ScenarioError, match="not a multiple of step_multiple = 3") as info:
+        build_system(sc, {"f": fixed}, emit_warnings=False)
+    assert info.value.component == "f"
+    sc = parse_scenario({"simulation": {"stop": 1.2, "step": 0.1}, "components": comps}, FILE)
+    assert build_system(sc, {"f": fixed}, emit_warnings=False).instances["f"].step_multiple == 3
