@@ -41,8 +41,7 @@ repeats the propagation, since outputs may change on exit.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -199,7 +198,7 @@ class MasterAlgorithm:
                 node.set()
                 node.get()
 
-    def initialize(self, start_values: Mapping[str, Sequence] | None = None) -> None:
+    def initialize(self) -> None:
         """Initialise every slave (Gauss-Seidel order) and make the inputs at ``t0`` consistent."""
         sim = self.system.scenario.simulation
         try:
@@ -300,8 +299,3 @@ def make_algorithm(system: System, slaves: Mapping[str, Slave], *, algorithm: st
     if name not in ALGORITHM_CLASSES:
         raise ValueError(f"unknown algorithm '{name}' (expected one of {', '.join(ALGORITHM_CLASSES)})")
     return ALGORITHM_CLASSES[name](system, slaves, step=step, check_finite=check_finite)
-
-
-def lcm_of_multiples(system: System) -> int:
-    """Least common multiple of the components' step multiples (the schedule's period)."""
-    return math.lcm(*[inst.step_multiple for inst in system.instances.values()])
