@@ -101,3 +101,20 @@ def test_progress_bar_on_request_and_not_by_default(capsys):
     Execution(system, slave_factory=factory_for(kinds, {}), progress=True).run()
     err = capsys.readouterr().err
     assert "step" in err and "200" in err
+
+
+class BadInit(Accumulator):
+    def exit_init(self):
+        raise ValueError("x0 out of range")
+
+
+def test_fault_during_initialisation_closes_everything_and_writes_an_empty_table(tmp_path):
+    system, kinds = build({"src": ("src", {}, 1), "acc": ("acc", {}, 1)}, [("src.y", "acc.u")])
+    kinds["acc"] = "badinit"
+    slaves = {}
+    result = Execution(system, slave_factory=factory_for(kinds, slaves, {**MODELS, "badinit": BadInit})).run(tmp_path)
+    assert result.status == "fault" and result.fault.component == "acc"
+    assert "initialisation failed" in str(result.fault) and "x0 out of range" in str(result.fault)
+    assert result.steps_done == 0 and result.time.size == 0
+    assert all(s.closed for s in slaves.values())
+    assert (tmp_path / "signals.csv").read_text().splitlines() == ["time,src.y,acc.x"]
