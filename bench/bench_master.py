@@ -356,7 +356,7 @@ def main() -> None:
             uuv = bench(uuv_spec, args.uuv_steps, args.repeats)
     load = os.getloadavg()[0]
     body = ["## Master algorithm overhead", "",
-            "`bench/bench_master.py`: the same FMUs and connections stepped by four paths; per base step, "
+            "`bench/bench_master.py`: the same FMUs and connections stepped by each path; per base step, "
             f"median and minimum of {args.repeats} runs, taken round robin over the paths (loop only: "
             "instantiation and initialisation excluded). "
             "Every path records every output each step into a preallocated array.",
@@ -365,6 +365,19 @@ def main() -> None:
             table("toy: source -> gain -> integrator -> gain", toy, args.steps, 4)]
     if uuv is not None:
         body += ["", table("uuv: Disturbance -> UUVPlant", uuv, args.uuv_steps, 2)]
+    def verdict(name: str, res: tuple[dict, dict]) -> str:
+        t = {k: v[1] for k, v in res[0].items()}  # minima
+        parts = [f"master (GS) / plain loop = {t['master'] / t['plain']:.2f} "
+                 f"({'within' if t['master'] <= 1.10 * t['plain'] else 'above'} the 1.10 goal)"]
+        for eng in ("libcosimpy", "ecospy"):
+            if eng in t:
+                parts.append(f"{'faster' if t['master'] < t[eng] else 'slower'} than {eng} "
+                             f"({t['master'] * 1e6:.0f} vs {t[eng] * 1e6:.0f} µs)")
+        return f"- {name}: " + "; ".join(parts) + "."
+
+    body += ["", "Against the goals (minima):", verdict("toy", toy)]
+    if uuv is not None:
+        body.append(verdict("uuv", uuv))
     body += ["",
              "Reading: every path computes the same numbers as the master with the same algorithm (last column: "
              "largest relative deviation of the final values; plain and fmpy loops follow the Gauss-Seidel order). "
