@@ -353,7 +353,29 @@ class PortSlave(Fmi2Slave):
         except KeyError as exc:
             self._raise_to_host(f"{type(self).__name__}: setReal: value reference {exc} is not a Real variable", exc)
 
+    preview_in_initialization: bool = False
+    """Adapters whose outputs depend only on parameters (and the start time) set this: read before the
+    end of initialisation, the outputs are then computed from the parameters set so far (as
+    ``initialize`` would), so that hosts that propagate values in initialisation mode (libcosim, ecos)
+    see the initial point, not zeros. A preview that fails leaves the outputs as they are and logs
+    nothing: exitInitializationMode reports the error."""
+
+    def _preview(self) -> None:
+        own = self.__dict__.get("log")
+        self.log = lambda *args, **kwargs: None  # warnings belong to exitInitializationMode, said once
+        try:
+            self.initialize()
+        except Exception:
+            pass  # reported by exitInitializationMode
+        finally:
+            if own is None:
+                del self.log
+            else:
+                self.log = own
+
     def get_real(self, vrs: list[int]) -> list[float]:
+        if not self.initialized and self.preview_in_initialization and self.failure is None:
+            self._preview()
         slot, real = self._real_slot, self.real_values
         try:
             return [real[slot[vr]] for vr in vrs]

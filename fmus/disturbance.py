@@ -49,6 +49,8 @@ CHANNEL_UNITS = {"force": ("N", "External force component {k}, inertial frame"),
 class Disturbance(_ports.PortSlave):
     """Six-channel external force/torque generator as an FMI 2.0 co-simulation slave."""
 
+    preview_in_initialization = True
+
     description = "External force and torque disturbances (uuv-cosim DESIGN.md section 5)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
 

@@ -74,6 +74,8 @@ VEHICLE_PORTS: dict[str, tuple[str, str]] = {
 class UUVPlant(_ports.PortSlave):
     """The 6-DOF UUV plant as an FMI 2.0 co-simulation slave (see the module docstring)."""
 
+    preview_in_initialization = True
+
     description = "Quadrotor-like UUV plant (uuv-cosim DESIGN.md sections 1-3, 5)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
 

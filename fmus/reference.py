@@ -62,6 +62,8 @@ KIND_PARAMETERS: dict[str, tuple[str, ...]] = {
 class Reference(_ports.PortSlave):
     """Reference trajectory generator as an FMI 2.0 co-simulation slave (see the module docstring)."""
 
+    preview_in_initialization = True
+
     description = "Reference trajectory: setpoint, straight line, waypoints, helix (uuv-cosim DESIGN.md section 5)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -173,5 +174,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INVALID
 
 
+def entry() -> None:
+    """The ``uuv-cosim`` program: :func:`main`, then a hard exit with its status.
+
+    The interpreter's finalisation is skipped (after flushing): with pythonfmu 0.7.0 FMUs loaded,
+    and above all after failed FMU calls, tearing the interpreter down can abort the process
+    (``corrupted double-linked list``, seen in about a third of such processes) after all the work
+    is done and written, which would turn the run's exit status into a signal.
+    """
+    status = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -15,6 +15,7 @@ process never imports an FMU's entry module from the build staging directory.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
@@ -222,3 +223,25 @@ def open_loop_scenario(fmu_path: Callable[[str], Path]) -> Callable[[Path], Path
         return path
 
     return write
+
+
+_SESSION_STATUS: list[int] = []
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    _SESSION_STATUS.append(int(exitstatus))
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """End the test process with pytest's status, skipping the interpreter's teardown.
+
+    This process loads pythonfmu 0.7.0 FMUs and makes some of their calls fail on purpose; tearing the
+    interpreter down after that can abort the process once every test has passed and been reported
+    (a defect of pythonfmu's C wrapper, see ``orchestration.cli.entry``), which would turn a green
+    run into a signal.
+    """
+    if _SESSION_STATUS and os.environ.get("UUV_COSIM_TEARDOWN") != "1":
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_SESSION_STATUS[-1])

@@ -547,3 +547,31 @@ def test_orchestrated_mpc_at_a_step_multiple_solves_every_call_at_that_step(fmu_
     # the command changes only after the MPC's steps: at the recorded points t_k+1, k = 0, 5, 10, ...
     changed = [k for k in range(1, n + 1) if np.any(commands[k] != commands[k - 1])]
     assert changed == list(range(1, n, 5))
+
+
+def test_parameter_only_fmus_show_their_initial_point_in_initialization_mode(open_fmu) -> None:
+    """Hosts that propagate values in initialisation mode (libcosim, ecos) read the initial point, not zeros."""
+    plant = open_fmu("UUVPlant", "plant_preview")
+    plant.fmu.setupExperiment(startTime=0.0)
+    plant.fmu.enterInitializationMode()
+    x0 = [0.5, -1.0, -2.0, 0.0, 0.0, 0.3] + [0.0] * 6
+    plant.fmu.setReal(plant.vrs([f"x0[{i}]" for i in range(1, 13)]), x0)
+    assert plant.get(["x", "y", "z", "psi"]) == [0.5, -1.0, -2.0, 0.3]
+    plant.fmu.setReal(plant.vrs(["x0[1]"]), [0.7])  # still in initialisation mode: the preview follows
+    assert plant.get(["x"]) == [0.7]
+    plant.fmu.exitInitializationMode()
+    assert plant.get(["x"]) == [0.7]
+
+    ref = open_fmu("Reference", "reference_preview")
+    ref.fmu.setupExperiment(startTime=0.0)
+    ref.fmu.enterInitializationMode()
+    ref.fmu.setString(ref.vrs(["kind"]), ["setpoint"])
+    ref.fmu.setReal(ref.vrs([f"target[{i}]" for i in range(1, 5)]), [1.0, 2.0, -3.0, 0.0])
+    assert ref.get([f"pos[{i}]" for i in range(1, 5)]) == [1.0, 2.0, -3.0, 0.0]
+    # a bad value read in initialisation mode is not an error yet: exitInitializationMode reports it once
+    ref.fmu.setString(ref.vrs(["kind"]), ["helics"])
+    ref.get(["pos[1]"])
+    assert ref.errors() == []
+    with pytest.raises(FMICallException):
+        ref.fmu.exitInitializationMode()
+    assert any("helix" in e for e in ref.errors())
