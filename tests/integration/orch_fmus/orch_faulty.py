@@ -4,7 +4,14 @@ Output ``n`` is the number of completed steps and ``y = n``. At the first step w
 end time exceeds ``fail_time`` it fails according to ``mode``:
 1 returns False from ``do_step`` (fmi2Error), 2 raises a Python exception,
 3 outputs NaN, 4 outputs +Inf; 0 never fails. It logs an error message first.
+
+pythonfmu 0.7.0's C wrapper releases its references to the class, the instance and the log
+queue once more than it owns when a slave method raises (see fmus/_ports.py); mode 2 adds
+those references back before raising, as the project's FMUs do, so that the host process is
+not corrupted by the test.
 """
+
+import ctypes
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -17,6 +24,8 @@ class OrchFaulty(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        # only the pythonfmu C wrapper passes a logger (direct instantiation does not)
+        self._hosted = "logger" in kwargs
         self.fail_time = 1.0e300
         self.mode = 0
         self.u = 0.0
@@ -38,6 +47,9 @@ class OrchFaulty(Fmi2Slave):
             if self.mode == 1:
                 return False
             if self.mode == 2:
+                if self._hosted:
+                    for obj in (type(self), self, self.log_queue):
+                        ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
                 raise RuntimeError("orch_faulty: injected exception")
             self.n += 1.0
             self.y = float("nan") if self.mode == 3 else float("inf")
