@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy import read_model_description
 
 from components.disturbance import ChannelSpec, DisturbanceGenerator
 from components.integrators import PlantSimulator
@@ -86,7 +87,7 @@ def test_seed_is_a_parameter(open_fmu) -> None:
     assert runs[0] != runs[2]
 
 
-def test_plant_and_disturbance_fmus_in_one_process(open_fmu, fmu_unzip_dir) -> None:
+def test_plant_and_disturbance_fmus_in_one_process(open_fmu) -> None:
     """Disturbance outputs drive the plant's force/torque inputs, as the co-simulation will do."""
     plant, dist = open_fmu("UUVPlant", "plant"), open_fmu("Disturbance", "disturbance")
     plant.initialize(real={"x0[3]": -1.0})
@@ -110,10 +111,14 @@ def test_plant_and_disturbance_fmus_in_one_process(open_fmu, fmu_unzip_dir) -> N
     np.testing.assert_allclose(plant.fmu.getReal(plant_out), expected, rtol=0, atol=1e-12)
     assert np.max(np.abs(expected[3:6])) > 1e-4  # the torques did act
 
-    # two distinct private copies of components, each from its own FMU's resources, neither the host's
+    # two distinct private copies of components, each from the resources of an extracted copy of its own FMU
+    # (an earlier test may have loaded the same build from another folder: same digest, same alias), never
+    # the host's
     bundled = {name: module for name, module in sys.modules.items()
                if name.startswith("_uuvcosim_") and name.endswith("_components")}
-    roots = {Path(module.__file__).resolve().parents[2] for module in bundled.values()}
-    assert {fmu_unzip_dir("UUVPlant").resolve() / "resources", fmu_unzip_dir("Disturbance").resolve() / "resources"} \
-        <= roots
+    models = set()
+    for module in bundled.values():
+        root = Path(module.__file__).resolve().parents[3]  # <unzip>/resources/uuvcosim-bundle/components/
+        models.add(read_model_description(str(root)).modelName)
+    assert {"UUVPlant", "Disturbance"} <= models
     assert all(module is not sys.modules["components"] for module in bundled.values())
