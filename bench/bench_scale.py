@@ -2,8 +2,8 @@
 
 Usage: python bench/bench_scale.py [--runs N] [--repeats R]
 
-Sweep: the model-mismatch sweep (scenarios/sweeps/model_mismatch.toml) cut to ``--runs`` runs of 10 s
-each, on a local cluster of 1 and then 2 worker processes (a fresh output folder each time, so that
+Sweep: the model-mismatch sweep (scenarios/sweeps/model_mismatch.toml, 40 s of S1 per run) cut to
+``--runs`` runs, on a local cluster of 1 and then 2 worker processes (a fresh output folder each time, so that
 nothing is resumed); throughput = runs per minute of wall time, including the cluster's start.
 Fleet: scenarios/fleet_setpoints.toml with ``count`` vehicles for 5 s of simulated time; wall time per
 simulated second (median of R runs; the first run of each size also pays the FMU extraction).
@@ -33,7 +33,6 @@ def sweep_throughput(workers: int, runs: int) -> float:
     """Runs per minute of the cut-down model-mismatch sweep on a local cluster."""
     spec = load_sweep(ROOT / "scenarios" / "sweeps" / "model_mismatch.toml")
     spec.samples = max(1, runs // len(spec.variants))
-    spec.stop = 10.0
     spec.metrics = ["max_position_error"]
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
@@ -79,7 +78,7 @@ def main(argv: list[str]) -> int:
         "`bench/bench_scale.py`.",
         f"Machine: {machine()}.",
         "",
-        f"Sweep throughput: {args.runs} runs of the model-mismatch sweep cut to 10 s of S1 each, on a local Dask "
+        f"Sweep throughput: {args.runs} runs of the model-mismatch sweep (40 s of S1 each), on a local Dask "
         "cluster (cluster start included, fresh output folder).",
         "",
         "| workers | runs per minute | ratio |",

@@ -26,7 +26,6 @@ import numpy as np
 from _report import machine, write_section
 
 from orchestration import load_scenario, run
-from orchestration.execution import default_slave_factory
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = [("s1_setpoint", v) for v in ("eso_mpc", "eso_mpc_ff", "baseline", "pid_eso", "pid")] + \
@@ -51,28 +50,32 @@ def timed_runs(stem: str, variant: str, repeats: int) -> tuple[float, float, flo
     return statistics.median(walls), simulated, statistics.median(solve) if solve else float("nan")
 
 
+ADAPTERS = {"plant": "UUVPlant", "disturbance": "Disturbance", "observer": "Observer", "mpc": "MPC",
+            "reference": "Reference", "pid": "PID"}
+"""Adapter module (fmus/<name>.py, bundled in each FMU) -> FMU model."""
+
+
 def profile_shares(stem: str, variant: str) -> list[tuple[str, float]]:
-    """Share of the profiled run time per FMU, FMI boundary and master."""
-    unzipdirs: dict[str, str] = {}
+    """Share of the profiled run time per FMU, FMI boundary and master.
 
-    def factory(name, instance, fmu):
-        slave = default_slave_factory(name, instance, fmu)
-        unzipdirs[name] = str(Path(slave._unzipdir).resolve())
-        return slave
-
+    Code is attributed by the file it lives in: an FMU's adapter module (``uuvcosim-bundle/fmus/<name>.py``)
+    to that FMU; the bundled ``components`` and library code (numpy, OSQP, builtins) to whoever called it;
+    ``orchestration/slave.py``, fmpy, pythonfmu and the bundled ``_ports`` base class to the FMI boundary.
+    """
     sc = load_scenario(ROOT / "scenarios" / f"{stem}.toml", variant)
     profiler = cProfile.Profile()
     profiler.enable()
-    run(sc, slave_factory=factory)
+    run(sc)
     profiler.disable()
     stats = pstats.Stats(profiler).stats  # {(file, line, func): (cc, nc, tottime, cumtime, callers)}
 
     def own_group(key: tuple) -> str | None:
-        file = key[0]
-        path = str(Path(file).resolve()) if file and not file.startswith("<") and file != "~" else file
-        owner = next((f"FMU {n}" for n, d in unzipdirs.items() if path.startswith(d)), None)
-        if owner is not None:
-            return owner
+        path = key[0]
+        if "/uuvcosim-bundle/fmus/" in path:
+            stem = Path(path).stem
+            return f"FMU {ADAPTERS[stem]}" if stem in ADAPTERS else "FMI boundary (fmpy, ctypes, pythonfmu)"
+        if "/uuvcosim-bundle/" in path:
+            return None  # the bundled components: charged to the adapter that called them
         if path.endswith("orchestration/slave.py") or "/site-packages/fmpy/" in path or \
                 "/site-packages/pythonfmu/" in path:
             return "FMI boundary (fmpy, ctypes, pythonfmu)"

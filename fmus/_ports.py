@@ -36,6 +36,7 @@ compensated exactly, on the Python side:
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import importlib
 import math
 import sys
@@ -49,15 +50,22 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Status
 
 __all__ = [
+    "DHAT_NAMES",
+    "DHAT_UNITS",
     "INPUT",
     "OUTPUT",
     "PARAMETER",
+    "STATE_UNITS",
     "UNITS",
+    "VEHICLE_PORTS",
     "Port",
     "PortSlave",
     "SlaveCallError",
+    "add_vehicle_parameters",
     "component",
     "components",
+    "declare_controller_ports",
+    "vehicle_params_of",
 ]
 
 INPUT = Fmi2Causality.input
@@ -427,3 +435,82 @@ class PortSlave(Fmi2Slave):
             for obj in (type(self), self, self.log_queue):
                 ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
         raise SlaveCallError(message) from cause
+
+
+# ---------------------------------------------------------------- shared by the vehicle adapters
+STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
+"""Units of the state ``x y z phi theta psi u v w p q r`` (DESIGN.md section 1)."""
+DHAT_UNITS = ("m/s2",) * 3 + ("rad/s2",) * 3
+DHAT_NAMES = ("u'", "v'", "w'", "p'", "q'", "r'")
+"""Channels of the lumped disturbance ``dhat[1..6]``."""
+VEHICLE_PORTS: dict[str, tuple[str, str]] = {
+    "m": ("kg", "Mass"),
+    "l": ("m", "Arm length from the centre of gravity to each rotor"),
+    "g": ("m/s2", "Gravitational acceleration"),
+    "Jxx": ("kg.m2", "Moment of inertia about x_b"),
+    "Jyy": ("kg.m2", "Moment of inertia about y_b"),
+    "Jzz": ("kg.m2", "Moment of inertia about z_b"),
+    "Jrw": ("kg.m2", "Moment of inertia of one rotor about its axis"),
+    "Kf": ("N.s2/rad2", "Thrust constant: rotor thrust = Kf Omega |Omega|"),
+    "Km": ("N.m.s2/rad2", "Drag-moment constant: rotor reaction moment = Km Omega |Omega|"),
+    "rho": ("kg/m3", "Water density"),
+    "V": ("m3", "Displaced volume"),
+    "x_b": ("m", "Centre of buoyancy along x_b, from the centre of gravity"),
+    "y_b": ("m", "Centre of buoyancy along y_b, from the centre of gravity"),
+    "z_b": ("m", "Centre of buoyancy along z_b, from the centre of gravity (positive: above)"),
+    "omega_max": ("rad/s", "Rotor speed limit: rotor speeds within [-omega_max, omega_max]"),
+}
+"""(unit, description) of every :class:`components.params.VehicleParams` field."""
+
+
+def add_vehicle_parameters(slave: PortSlave, role: str = "") -> None:
+    """Declare every VehicleParams field as a Real parameter and the String ``parameter_set``.
+
+    The parameter-set rule (the same in every FMU): ``parameter_set`` gives the base values, and each
+    vehicle parameter the host sets before the end of initialisation overrides it
+    (:func:`vehicle_params_of`). ``role`` prefixes the descriptions (e.g. "Nominal model: ").
+    """
+    params = component("params")
+    vehicle = params.VehicleParams()
+    fields = [f.name for f in dataclasses.fields(vehicle)]
+    missing = set(fields) - set(VEHICLE_PORTS)
+    if missing:
+        raise ValueError(f"{type(slave).__name__}: no unit/description for VehicleParams fields {sorted(missing)}")
+    for name in fields:
+        unit, text = VEHICLE_PORTS[name]
+        slave.add_real(name, PARAMETER, unit, f"{role}{text} (overrides parameter_set when set)",
+                       getattr(vehicle, name))
+    slave.add_other("parameter_set", "String", PARAMETER,
+                    f"{role}named vehicle parameter set, 'table1' or 'paper_literal' (Km = 8.6e-2); vehicle "
+                    "parameters set explicitly override it (no unit: String)", "table1")
+
+
+def vehicle_params_of(slave: PortSlave) -> Any:
+    """The VehicleParams of the parameter-set rule from the slave's current parameter values.
+
+    The values used are written back, so that the parameters read back what the model uses.
+    """
+    params = component("params")
+    names = [f.name for f in dataclasses.fields(params.VehicleParams)]
+    overrides = {n: float(slave.value(n)) for n in names if slave.port[n].value_reference in slave.host_set}
+    vehicle = params.vehicle_params(str(slave.value("parameter_set")), **overrides)
+    for n in names:
+        slave.real_values[slave.port[n].slot] = getattr(vehicle, n)
+    return vehicle
+
+
+def declare_controller_ports(slave: PortSlave) -> tuple[slice, slice]:
+    """The inputs of DESIGN.md section 5's controller interface and ``omega[1..4]``; (inputs, omega) slices."""
+    xhat = slave.add_vector("xhat", 12, INPUT, STATE_UNITS,
+                            "Estimate of state {i} (x y z phi theta psi u v w p q r) at the end of the step")
+    for i in range(6):
+        slave.add_real(f"dhat[{i + 1}]", INPUT, DHAT_UNITS[i], f"Lumped disturbance acceleration on {DHAT_NAMES[i]}")
+    slave.add_vector("ref_pos", 4, INPUT, ("m", "m", "m", "rad"),
+                     "Reference {i} of (x, y, z, psi) at the end of the step")
+    slave.add_vector("ref_vel", 4, INPUT, ("m/s", "m/s", "m/s", "rad/s"),
+                     "Time derivative of reference {i} of (x, y, z, psi)")
+    acc = slave.add_vector("ref_acc", 4, INPUT, ("m/s2", "m/s2", "m/s2", "rad/s2"),
+                           "Second time derivative of reference {i} of (x, y, z, psi)")
+    omega = slave.add_vector("omega", 4, OUTPUT, "rad/s",
+                             "Speed command of rotor {i}, applied from the end of the step on")
+    return slice(xhat.start, acc.stop), omega

@@ -57,8 +57,6 @@ Timing (designed for the Gauss-Seidel master; the same as :func:`components.clos
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
@@ -72,51 +70,12 @@ _errors = _ports.component("errors")
 
 __all__ = ["MPC"]
 
-STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
-DHAT_UNITS = ("m/s2",) * 3 + ("rad/s2",) * 3
-DHAT_NAMES = ("u'", "v'", "w'", "p'", "q'", "r'")
 AXES = ("x", "y", "z", "psi")
-# (unit, description) of every VehicleParams field (the same table as fmus/plant.py: each FMU bundles only its
-# own adapter module, so the table cannot be imported from there)
-VEHICLE_PORTS: dict[str, tuple[str, str]] = {
-    "m": ("kg", "Mass"),
-    "l": ("m", "Arm length from the centre of gravity to each rotor"),
-    "g": ("m/s2", "Gravitational acceleration"),
-    "Jxx": ("kg.m2", "Moment of inertia about x_b"),
-    "Jyy": ("kg.m2", "Moment of inertia about y_b"),
-    "Jzz": ("kg.m2", "Moment of inertia about z_b"),
-    "Jrw": ("kg.m2", "Moment of inertia of one rotor about its axis"),
-    "Kf": ("N.s2/rad2", "Thrust constant: rotor thrust = Kf Omega |Omega|"),
-    "Km": ("N.m.s2/rad2", "Drag-moment constant: rotor reaction moment = Km Omega |Omega|"),
-    "rho": ("kg/m3", "Water density"),
-    "V": ("m3", "Displaced volume"),
-    "x_b": ("m", "Centre of buoyancy along x_b, from the centre of gravity"),
-    "y_b": ("m", "Centre of buoyancy along y_b, from the centre of gravity"),
-    "z_b": ("m", "Centre of buoyancy along z_b, from the centre of gravity (positive: above)"),
-    "omega_max": ("rad/s", "Rotor speed limit: commands within [-omega_max, omega_max]"),
-}
 OSQP_SETTINGS = ("eps_abs", "eps_rel", "max_iter", "time_limit", "polishing", "rho", "alpha", "adaptive_rho_interval")
 """MpcSettings fields that are FMU parameters ``osqp_<field>``."""
 NOT_STARTED = -1
 """``status`` before the end of initialisation (no command computed yet)."""
-
-
-def declare_controller_ports(slave: _ports.PortSlave) -> tuple[slice, slice]:
-    """The inputs of DESIGN.md section 5's controller interface and ``omega[1..4]``; (inputs, omega) slices."""
-    xhat = slave.add_vector("xhat", 12, INPUT, STATE_UNITS,
-                            "Estimate of state {i} (x y z phi theta psi u v w p q r) at the end of the step")
-    for i in range(6):
-        slave.add_real(f"dhat[{i + 1}]", INPUT, DHAT_UNITS[i], f"Lumped disturbance acceleration on {DHAT_NAMES[i]}")
-    slave.add_vector("ref_pos", 4, INPUT, ("m", "m", "m", "rad"),
-                     "Reference {i} of (x, y, z, psi) at the end of the step")
-    slave.add_vector("ref_vel", 4, INPUT, ("m/s", "m/s", "m/s", "rad/s"),
-                     "Time derivative of reference {i} of (x, y, z, psi)")
-    acc = slave.add_vector("ref_acc", 4, INPUT, ("m/s2", "m/s2", "m/s2", "rad/s2"),
-                           "Second time derivative of reference {i} of (x, y, z, psi)")
-    omega = slave.add_vector("omega", 4, OUTPUT, "rad/s",
-                             "Speed command of rotor {i}, applied from the end of the step on")
-    return slice(xhat.start, acc.stop), omega
 
 
 class MPC(_ports.PortSlave):
@@ -128,12 +87,8 @@ class MPC(_ports.PortSlave):
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         vehicle = _params.VehicleParams()
-        fields = [f.name for f in dataclasses.fields(vehicle)]
-        missing = set(fields) - set(VEHICLE_PORTS)
-        if missing:
-            raise ValueError(f"MPC: no unit/description for VehicleParams fields {sorted(missing)}")
         s = _mpc.MpcSettings()
-        self._in, self._omega = declare_controller_ports(self)
+        self._in, self._omega = _ports.declare_controller_ports(self)
         inputs = [p.name for p in self.ports if p.causality == INPUT]
         self._solve_time = self.add_real("solve_time", OUTPUT, "s", "OSQP run time of the command in use")
         self._wall_time = self.add_real("wall_time", OUTPUT, "s", "Wall time of the controller call of the command "
@@ -145,13 +100,7 @@ class MPC(_ports.PortSlave):
                        "-1 not yet initialised (no unit: Integer)", NOT_STARTED)
         self.add_other("solve_count", "Integer", OUTPUT, "Number of QP solves so far (no unit: Integer)", 0)
 
-        for name in fields:
-            unit, text = VEHICLE_PORTS[name]
-            self.add_real(name, PARAMETER, unit, f"Nominal model: {text} (overrides parameter_set when set)",
-                          getattr(vehicle, name))
-        self.add_other("parameter_set", "String", PARAMETER,
-                       "Named vehicle parameter set of the nominal model, 'table1' or 'paper_literal'; "
-                       "vehicle parameters set explicitly override it (no unit: String)", "table1")
+        _ports.add_vehicle_parameters(self, role="Nominal model: ")
         self.add_real("Ts", PARAMETER, "s", "Nominal MPC step: with solve_every = 0 the MPC solves every "
                       "max(1, round(Ts / h)) calls; the first command uses the QP for Ts", s.Ts)
         self.add_other("solve_every", "Integer", PARAMETER,
@@ -245,18 +194,13 @@ class MPC(_ports.PortSlave):
             raise _errors.ParameterError(text) from exc
 
     def initialize(self) -> None:
-        names = [f.name for f in dataclasses.fields(_params.VehicleParams)]
-        overrides = {n: float(self.value(n)) for n in names if self.port[n].value_reference in self.host_set}
-        params = _params.vehicle_params(str(self.value("parameter_set")), **overrides)
+        params = _ports.vehicle_params_of(self)
         settings = self._settings()
         solve_every = int(self.value("solve_every"))
         if solve_every < 0:
             raise _errors.ParameterError(
                 f"MPC: parameter 'solve_every' must be >= 0 (0: from Ts), got {solve_every}")
         self.params, self.settings, self._solve_every, self._Ts = params, settings, solve_every, settings.Ts
-        r = self.real_values
-        for n in names:
-            r[self.port[n].slot] = getattr(params, n)
         self._initial_command()
 
     # ---------------------------------------------------------------- initial point

@@ -43,8 +43,6 @@ The loop of :func:`components.closed_loop.simulate` has exactly this timing.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
@@ -60,29 +58,7 @@ __all__ = ["Observer"]
 
 MEASUREMENTS = ("x", "y", "z", "phi", "theta", "psi")
 MEASUREMENT_UNITS = ("m", "m", "m", "rad", "rad", "rad")
-STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
-DHAT_UNITS = ("m/s2",) * 3 + ("rad/s2",) * 3
-DHAT_NAMES = ("u'", "v'", "w'", "p'", "q'", "r'")
-# (unit, description) of every VehicleParams field (the same table as fmus/plant.py: each FMU bundles only its
-# own adapter module, so the table cannot be imported from there)
-VEHICLE_PORTS: dict[str, tuple[str, str]] = {
-    "m": ("kg", "Mass"),
-    "l": ("m", "Arm length from the centre of gravity to each rotor"),
-    "g": ("m/s2", "Gravitational acceleration"),
-    "Jxx": ("kg.m2", "Moment of inertia about x_b"),
-    "Jyy": ("kg.m2", "Moment of inertia about y_b"),
-    "Jzz": ("kg.m2", "Moment of inertia about z_b"),
-    "Jrw": ("kg.m2", "Moment of inertia of one rotor about its axis"),
-    "Kf": ("N.s2/rad2", "Thrust constant: rotor thrust = Kf Omega |Omega|"),
-    "Km": ("N.m.s2/rad2", "Drag-moment constant: rotor reaction moment = Km Omega |Omega|"),
-    "rho": ("kg/m3", "Water density"),
-    "V": ("m3", "Displaced volume"),
-    "x_b": ("m", "Centre of buoyancy along x_b, from the centre of gravity"),
-    "y_b": ("m", "Centre of buoyancy along y_b, from the centre of gravity"),
-    "z_b": ("m", "Centre of buoyancy along z_b, from the centre of gravity (positive: above)"),
-    "omega_max": ("rad/s", "Rotor speed limit (reversible rotors)"),
-}
 METHODS = ("bandwidth", "kalman")
 
 
@@ -102,10 +78,6 @@ class Observer(_ports.PortSlave):
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         vehicle = _params.VehicleParams()
-        fields = [f.name for f in dataclasses.fields(vehicle)]
-        missing = set(fields) - set(VEHICLE_PORTS)
-        if missing:
-            raise ValueError(f"Observer: no unit/description for VehicleParams fields {sorted(missing)}")
         defaults = _observer.ExtendedStateObserver(vehicle)
 
         # inputs, contiguous: y (6) then omega (4)
@@ -117,22 +89,17 @@ class Observer(_ports.PortSlave):
         self._omega_in = self.add_vector("omega", 4, INPUT, "rad/s",
                                          "Speed of rotor {i} applied by the plant during the step (after saturation)")
         # outputs
-        self._xhat = self.add_vector("xhat", 12, OUTPUT, STATE_UNITS,
+        self._xhat = self.add_vector("xhat", 12, OUTPUT, _ports.STATE_UNITS,
                                      "Estimate of state {i} (x y z phi theta psi u v w p q r) at the end of the step")
         self._dhat = slice(self._xhat.stop, self._xhat.stop + 6)
         for i in range(6):
-            self.add_real(f"dhat[{i + 1}]", OUTPUT, DHAT_UNITS[i],
-                          f"Lumped disturbance acceleration on {DHAT_NAMES[i]} (0 when the channel is not estimated)")
+            self.add_real(f"dhat[{i + 1}]", OUTPUT, _ports.DHAT_UNITS[i],
+                          f"Lumped disturbance acceleration on {_ports.DHAT_NAMES[i]} "
+                          "(0 when the channel is not estimated)")
         self._yaw_out = self.add_real("linearization_yaw", OUTPUT, "rad",
                                       "Yaw of the hover model used by the last update")
         # parameters
-        for name in fields:
-            unit, text = VEHICLE_PORTS[name]
-            self.add_real(name, PARAMETER, unit, f"Nominal model: {text} (overrides parameter_set when set)",
-                          getattr(vehicle, name))
-        self.add_other("parameter_set", "String", PARAMETER,
-                       "Named vehicle parameter set of the nominal model, 'table1' or 'paper_literal'; "
-                       "vehicle parameters set explicitly override it (no unit: String)", "table1")
+        _ports.add_vehicle_parameters(self, role="Nominal model: ")
         self.add_other("channels", "Integer", PARAMETER,
                        "Disturbance channels: 4 (w' p' q' r') or 6 (u' v' w' p' q' r') (no unit: Integer)", 4)
         self.add_other("extended", "Boolean", PARAMETER,
@@ -198,9 +165,7 @@ class Observer(_ports.PortSlave):
     # ---------------------------------------------------------------- FMI
     def initialize(self) -> None:
         owner = "Observer"
-        names = [f.name for f in dataclasses.fields(_params.VehicleParams)]
-        overrides = {n: float(self.value(n)) for n in names if self.port[n].value_reference in self.host_set}
-        params = _params.vehicle_params(str(self.value("parameter_set")), **overrides)
+        params = _ports.vehicle_params_of(self)
         r = self.real_values
         positive_elements(owner, "bandwidth_position", r[self._bw_pos])
         positive_elements(owner, "bandwidth_attitude", r[self._bw_att])
@@ -233,8 +198,6 @@ class Observer(_ports.PortSlave):
             yaw_tolerance=float(self.value("yaw_tolerance")),
         )
         self.params = params
-        for n in names:
-            r[self.port[n].slot] = getattr(params, n)
         r[self._yaw_out] = self.observer.linearization_yaw
         self._follow_measurement()
 

@@ -27,8 +27,6 @@ step).
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
@@ -42,28 +40,6 @@ _errors = _ports.component("errors")
 
 __all__ = ["PID"]
 
-STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
-DHAT_UNITS = ("m/s2",) * 3 + ("rad/s2",) * 3
-DHAT_NAMES = ("u'", "v'", "w'", "p'", "q'", "r'")
-# (unit, description) of every VehicleParams field (the same table as fmus/plant.py: each FMU bundles only its
-# own adapter module, so the table cannot be imported from there)
-VEHICLE_PORTS: dict[str, tuple[str, str]] = {
-    "m": ("kg", "Mass"),
-    "l": ("m", "Arm length from the centre of gravity to each rotor"),
-    "g": ("m/s2", "Gravitational acceleration"),
-    "Jxx": ("kg.m2", "Moment of inertia about x_b"),
-    "Jyy": ("kg.m2", "Moment of inertia about y_b"),
-    "Jzz": ("kg.m2", "Moment of inertia about z_b"),
-    "Jrw": ("kg.m2", "Moment of inertia of one rotor about its axis"),
-    "Kf": ("N.s2/rad2", "Thrust constant: rotor thrust = Kf Omega |Omega|"),
-    "Km": ("N.m.s2/rad2", "Drag-moment constant: rotor reaction moment = Km Omega |Omega|"),
-    "rho": ("kg/m3", "Water density"),
-    "V": ("m3", "Displaced volume"),
-    "x_b": ("m", "Centre of buoyancy along x_b, from the centre of gravity"),
-    "y_b": ("m", "Centre of buoyancy along y_b, from the centre of gravity"),
-    "z_b": ("m", "Centre of buoyancy along z_b, from the centre of gravity (positive: above)"),
-    "omega_max": ("rad/s", "Rotor speed limit: commands within [-omega_max, omega_max]"),
-}
 # gain vectors: (name, unit, description)
 GAIN_VECTORS = (
     ("kp_pos", "1", "Position proportional gain of axis {i} (x, y, z), (m/s2)/m, >= 0"),
@@ -84,27 +60,11 @@ class PID(_ports.PortSlave):
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         vehicle = _params.VehicleParams()
-        fields = [f.name for f in dataclasses.fields(vehicle)]
-        missing = set(fields) - set(VEHICLE_PORTS)
-        if missing:
-            raise ValueError(f"PID: no unit/description for VehicleParams fields {sorted(missing)}")
         gains = _pid.PidGains()
         # inputs, contiguous (the controller interface of the MPC FMU)
-        xhat = self.add_vector("xhat", 12, INPUT, STATE_UNITS,
-                               "Estimate of state {i} (x y z phi theta psi u v w p q r) at the end of the step")
-        for i in range(6):
-            self.add_real(f"dhat[{i + 1}]", INPUT, DHAT_UNITS[i], f"Lumped disturbance acceleration on {DHAT_NAMES[i]}")
-        self.add_vector("ref_pos", 4, INPUT, ("m", "m", "m", "rad"), "Reference {i} of (x, y, z, psi) at the end of "
-                        "the step")
-        self.add_vector("ref_vel", 4, INPUT, ("m/s", "m/s", "m/s", "rad/s"),
-                        "Time derivative of reference {i} of (x, y, z, psi)")
-        acc = self.add_vector("ref_acc", 4, INPUT, ("m/s2", "m/s2", "m/s2", "rad/s2"),
-                              "Second time derivative of reference {i} of (x, y, z, psi)")
-        self._in = slice(xhat.start, acc.stop)
+        # the controller interface of the MPC FMU: inputs, contiguous, and omega[1..4]
+        self._in, self._omega = _ports.declare_controller_ports(self)
         inputs = [p.name for p in self.ports if p.causality == INPUT]
-        # outputs
-        self._omega = self.add_vector("omega", 4, OUTPUT, "rad/s",
-                                      "Speed command of rotor {i}, applied from the end of the step on")
         self._solve_time = self.add_real("solve_time", OUTPUT, "s", "Solver time (always 0: no solver)")
         self.add_other("iterations", "Integer", OUTPUT, "Solver iterations (always 0: no solver) (no unit: Integer)", 0)
         self.add_other("status", "Integer", OUTPUT,
@@ -112,13 +72,7 @@ class PID(_ports.PortSlave):
         self.add_other("saturated", "Boolean", OUTPUT,
                        "A rotor command was clipped to +-omega_max (no unit: Boolean)", False)
         # parameters
-        for name in fields:
-            unit, text = VEHICLE_PORTS[name]
-            self.add_real(name, PARAMETER, unit, f"Nominal model: {text} (overrides parameter_set when set)",
-                          getattr(vehicle, name))
-        self.add_other("parameter_set", "String", PARAMETER,
-                       "Named vehicle parameter set of the nominal model, 'table1' or 'paper_literal'; "
-                       "vehicle parameters set explicitly override it (no unit: String)", "table1")
+        _ports.add_vehicle_parameters(self, role="Nominal model: ")
         self._gains = {name: self.add_vector(name, 3, PARAMETER, unit, text, getattr(gains, name))
                        for name, unit, text in GAIN_VECTORS}
         self.add_real("integral_limit", PARAMETER, "1",
@@ -150,9 +104,7 @@ class PID(_ports.PortSlave):
         self.controller = None
 
     def initialize(self) -> None:
-        names = [f.name for f in dataclasses.fields(_params.VehicleParams)]
-        overrides = {n: float(self.value(n)) for n in names if self.port[n].value_reference in self.host_set}
-        params = _params.vehicle_params(str(self.value("parameter_set")), **overrides)
+        params = _ports.vehicle_params_of(self)
         r = self.real_values
         for name, sl in self._gains.items():
             for i, v in enumerate(r[sl]):
@@ -168,8 +120,6 @@ class PID(_ports.PortSlave):
         except _errors.ParameterError as exc:
             raise _errors.ParameterError(str(exc).replace("PidGains:", "PID:", 1)) from exc
         self.params, self.gains, self._Ts = params, gains, Ts
-        for n in names:
-            r[self.port[n].slot] = getattr(params, n)
         self._initial_command()
 
     # ---------------------------------------------------------------- initial point

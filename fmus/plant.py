@@ -24,8 +24,6 @@ outputs have no direct feedthrough from the inputs.
 
 from __future__ import annotations
 
-import dataclasses
-
 from pythonfmu.default_experiment import DefaultExperiment
 
 from . import _ports
@@ -37,7 +35,6 @@ _integrators = _ports.component("integrators")
 
 __all__ = ["UUVPlant"]
 
-STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
 STATE_DESCRIPTIONS = (
     "Position x, inertial frame",
     "Position y, inertial frame",
@@ -52,23 +49,6 @@ STATE_DESCRIPTIONS = (
     "Body angular rate q about y_b",
     "Body angular rate r about z_b",
 )
-VEHICLE_PORTS: dict[str, tuple[str, str]] = {
-    "m": ("kg", "Mass"),
-    "l": ("m", "Arm length from the centre of gravity to each rotor"),
-    "g": ("m/s2", "Gravitational acceleration"),
-    "Jxx": ("kg.m2", "Moment of inertia about x_b"),
-    "Jyy": ("kg.m2", "Moment of inertia about y_b"),
-    "Jzz": ("kg.m2", "Moment of inertia about z_b"),
-    "Jrw": ("kg.m2", "Moment of inertia of one rotor about its axis"),
-    "Kf": ("N.s2/rad2", "Thrust constant: rotor thrust = Kf Omega |Omega|"),
-    "Km": ("N.m.s2/rad2", "Drag-moment constant: rotor reaction moment = Km Omega |Omega|"),
-    "rho": ("kg/m3", "Water density"),
-    "V": ("m3", "Displaced volume"),
-    "x_b": ("m", "Centre of buoyancy along x_b, from the centre of gravity"),
-    "y_b": ("m", "Centre of buoyancy along y_b, from the centre of gravity"),
-    "z_b": ("m", "Centre of buoyancy along z_b, from the centre of gravity (positive: above)"),
-    "omega_max": ("rad/s", "Rotor speed limit: applied speeds are clipped to [-omega_max, omega_max]"),
-}
 
 
 class UUVPlant(_ports.PortSlave):
@@ -81,12 +61,7 @@ class UUVPlant(_ports.PortSlave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
-        vehicle = _params.VehicleParams()
         hydro = _params.HydroParams()
-        fields = [f.name for f in dataclasses.fields(vehicle)]
-        missing = set(fields) - set(VEHICLE_PORTS)
-        if missing:
-            raise ValueError(f"UUVPlant: no unit/description for VehicleParams fields {sorted(missing)}")
 
         # inputs, contiguous: u = [omega1..4, Fx Fy Fz, Mx My Mz] as in components.plant.pack_input
         self._omega = self.add_vector("omega", 4, INPUT, "rad/s", "Commanded speed of rotor {i} (saturated inside)")
@@ -95,19 +70,14 @@ class UUVPlant(_ports.PortSlave):
         # outputs, contiguous: state (12) then applied rotor speeds (4)
         state_slots = [
             self.add_real(name, OUTPUT, unit, f"{text} (state at the end of the last step)")
-            for name, unit, text in zip(_plant.STATE_NAMES, STATE_UNITS, STATE_DESCRIPTIONS, strict=True)
+            for name, unit, text in zip(_plant.STATE_NAMES, _ports.STATE_UNITS, STATE_DESCRIPTIONS, strict=True)
         ]
         self._omega_applied = self.add_vector(
             "omega_applied", 4, OUTPUT, "rad/s", "Speed of rotor {i} applied in the last step (after saturation)"
         )
         self._out = slice(state_slots[0], self._omega_applied.stop)
         # parameters
-        for name in fields:
-            unit, text = VEHICLE_PORTS[name]
-            self.add_real(name, PARAMETER, unit, f"{text} (overrides parameter_set when set)", getattr(vehicle, name))
-        self.add_other("parameter_set", "String", PARAMETER,
-                       "Named vehicle parameter set, 'table1' or 'paper_literal' (Km = 8.6e-2); "
-                       "vehicle parameters set explicitly override it (no unit: String)", "table1")
+        _ports.add_vehicle_parameters(self)
         self.add_other("hydro", "Boolean", PARAMETER,
                        "Hydrodynamics on: added mass, damping, current (no unit: Boolean)", hydro.enabled)
         self._added_mass = self.add_vector(
@@ -122,7 +92,7 @@ class UUVPlant(_ports.PortSlave):
             "Quadratic damping coefficient, body axis {i} (surge sway heave roll pitch yaw)", hydro.quadratic_damping)
         self._current = self.add_vector("current", 3, PARAMETER, "m/s",
                                         "Uniform current velocity component {i}, inertial frame", hydro.current)
-        self._x0 = self.add_vector("x0", 12, PARAMETER, STATE_UNITS,
+        self._x0 = self.add_vector("x0", 12, PARAMETER, _ports.STATE_UNITS,
                                    "Initial state {i} in the order x y z phi theta psi u v w p q r", 0.0)
         self.add_real("max_step", PARAMETER, "s", "Largest internal RK4 step", 1e-3)
 
@@ -140,9 +110,7 @@ class UUVPlant(_ports.PortSlave):
         self.hydro = None
 
     def initialize(self) -> None:
-        names = [f.name for f in dataclasses.fields(_params.VehicleParams)]
-        overrides = {n: float(self.value(n)) for n in names if self.port[n].value_reference in self.host_set}
-        params = _params.vehicle_params(str(self.value("parameter_set")), **overrides)
+        params = _ports.vehicle_params_of(self)
         r = self.real_values
         hydro = _params.HydroParams(
             enabled=bool(self.value("hydro")),
@@ -155,8 +123,6 @@ class UUVPlant(_ports.PortSlave):
         self._sim = _integrators.PlantSimulator(params, hydro, x0=r[self._x0].copy(), max_step=max_step)
         self._sim.t = self.start_time
         self.params, self.hydro = params, hydro
-        for n in names:
-            r[self.port[n].slot] = getattr(params, n)
         self._y[0:12] = self._sim.x
         self._y[12:16] = _plant.saturate_omega(self._u_omega, params)
 
