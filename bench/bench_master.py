@@ -13,8 +13,8 @@ Systems: ``toy`` = the four test FMUs of ``tests/integration/orch_fmus`` (source
 integrator -> gain, 10 scalar values per step); ``uuv`` = the project's Disturbance -> UUVPlant
 (6 connections, 12 + 4 plant outputs recorded) when ``fmus/build/*.fmu`` exist.
 
-Run: ``python bench/bench_master.py [--steps N] [--repeats R] [--write]`` (``--write`` replaces the
-``master`` section of docs/benchmarks.md).
+Run: ``python bench/bench_master.py [--steps N] [--repeats R] [--no-write]`` (it replaces the
+``master`` section of docs/benchmarks.md unless ``--no-write``).
 """
 
 from __future__ import annotations
@@ -340,7 +340,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--uuv-steps", type=int, default=500)
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--write", action="store_true", help="write the section of docs/benchmarks.md")
+    ap.add_argument("--no-write", action="store_true", help="do not write the section of docs/benchmarks.md")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         fmu_dir = Path(tmp)
@@ -391,7 +391,7 @@ def main() -> None:
              "PythonFMU FMUs (they re-enter Python anyway)."]
     text = "\n".join(body)
     print(text)
-    if args.write:
+    if not args.no_write:
         write_section("master", text)
 
 
