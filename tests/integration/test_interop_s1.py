@@ -1,10 +1,10 @@
 """S1 (scenarios/s1_setpoint.toml) exported to SSP runs in libcosim (libcosimpy) and ecos (ecospy) like our Jacobi run.
 
 The closed loop of the paper: plant, disturbance, reference, extended-state observer (4 channels) and
-MPC, 40 s at h = 10 ms, with the three changes :func:`load_s1` lists: Jacobi, every component at
-the base step (the MPC re-solves every Ts / h = 5 calls by itself, so the loop does not depend on
-how a master schedules multi-rate components, which differs between libcosim and us: see
-docs/interop.md), and a smooth approach of the reference. The scenario is exported once
+MPC, 40 s at h = 10 ms, with the change :func:`load_s1` makes: Jacobi, the algorithm of libcosim and
+ecos (every component steps at the base step, as in the file: the MPC re-solves every Ts / h = 5 calls
+by itself, so the loop does not depend on how a master schedules multi-rate components, which differs
+between libcosim and us: see docs/interop.md). The scenario is exported once
 (``export_ssp``), run by each tool in its own process with the preflight's environment, and
 compared with the orchestrator's Jacobi run of the same scenario.
 
@@ -17,14 +17,10 @@ one iteration would move the command by the solver tolerance, ~1e-4). ATOL = 1e-
 rad/s, m/s2) is far below any change of semantics: the Gauss-Seidel run of the same scenario
 differs by more than 1e-3.
 
-Initial point: the reference approaches the target smoothly from the start point (minimum-jerk,
-``approach_duration``), so the MPC's first command, computed when the FMUs leave initialisation, is
-the same whatever the master does during initialisation. With the file's step setpoint it is not:
-the Reference FMU computes its outputs on ``exitInitializationMode``; libcosim and ecos transfer
-values in initialisation mode (where the reference still shows its start values, 0) and do not
-re-read the MPC after setting its inputs before the first step, while our master does. With a
-Reference that also provides its outputs in initialisation mode the step setpoint agrees as well
-(measured: 1e-11 over 10 s); see docs/interop.md.
+Initial point: the file's step setpoint. libcosim and ecos transfer values in initialisation mode and
+do not re-read the MPC after setting its inputs before the first step; the Reference, UUVPlant and
+Disturbance FMUs therefore provide their outputs in initialisation mode (computed from the parameters
+set so far), so the MPC's first command is the same in every master.
 """
 
 from __future__ import annotations
@@ -51,22 +47,20 @@ SIGNALS = STATES + [f"controller.omega[{i}]" for i in range(1, 5)] + \
     [f"observer.dhat[{i}]" for i in range(1, 7)] + ["controller.iterations"]
 
 ROOT = Path(__file__).resolve().parents[2]
-APPROACH = 8.0  # s, minimum-jerk approach of the reference from the start point (see the module docstring)
 
 
 def load_s1(build_dir: Path, tmp: Path, variant: str | None = None, **overrides) -> Scenario:
     """``scenarios/s1_setpoint.toml`` with its FMUs taken from ``build_dir``, for a comparison at the same step.
 
-    Changes to the file's scenario, each needed to compare with libcosim and ecos: Jacobi (their
-    algorithm) instead of Gauss-Seidel; the controller called at every base step (it then re-solves
-    every Ts / h = 5 calls itself) instead of ``step_multiple = 5``, whose scheduling differs between
-    libcosim and us; the reference approaching the target smoothly from the start point.
+    The one change to the file's scenario, needed to compare with libcosim and ecos: Jacobi (their
+    algorithm) instead of Gauss-Seidel. The controller steps at every base step as in the file (it
+    re-solves every Ts / h = 5 calls itself), which the assignment below keeps true if the file changes.
     """
     text = (ROOT / "scenarios" / "s1_setpoint.toml").read_text().replace('"../fmus/build/', f'"{build_dir}/')
     tmp.mkdir(parents=True, exist_ok=True)
     path = tmp / "s1_setpoint.toml"
     path.write_text(text)
-    set_values = {"reference.approach_duration": APPROACH, **overrides.pop("set_values", {})}
+    set_values = dict(overrides.pop("set_values", {}))
     sc = load_scenario(path, variant, algorithm="jacobi", set_values=set_values, **overrides)
     sc.components["controller"].step_multiple = 1
     return sc
