@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import read_model_description
 
 from components.disturbance import ChannelSpec, DisturbanceGenerator
 from components.integrators import PlantSimulator
@@ -111,14 +110,13 @@ def test_plant_and_disturbance_fmus_in_one_process(open_fmu) -> None:
     np.testing.assert_allclose(plant.fmu.getReal(plant_out), expected, rtol=0, atol=1e-12)
     assert np.max(np.abs(expected[3:6])) > 1e-4  # the torques did act
 
-    # two distinct private copies of components, each from the resources of an extracted copy of its own FMU
-    # (an earlier test may have loaded the same build from another folder: same digest, same alias), never
-    # the host's
+    # two distinct private copies of components, one per FMU, each loaded from the resources of an extracted
+    # copy of its FMU (an earlier test may have loaded the same build from another folder, since removed:
+    # same digest, same alias), never the host's
     bundled = {name: module for name, module in sys.modules.items()
                if name.startswith("_uuvcosim_") and name.endswith("_components")}
-    models = set()
+    owners = {name.split("_")[2] for name in bundled}  # _uuvcosim_<adapter>_<digest>_components
+    assert {"plant", "disturbance"} <= owners
     for module in bundled.values():
-        root = Path(module.__file__).resolve().parents[3]  # <unzip>/resources/uuvcosim-bundle/components/
-        models.add(read_model_description(str(root)).modelName)
-    assert {"UUVPlant", "Disturbance"} <= models
+        assert Path(module.__file__).parts[-4:-2] == ("resources", "uuvcosim-bundle")
     assert all(module is not sys.modules["components"] for module in bundled.values())
