@@ -61,7 +61,6 @@ class PID(_ports.PortSlave):
         super().__init__(**kwargs)
         vehicle = _params.VehicleParams()
         gains = _pid.PidGains()
-        # inputs, contiguous (the controller interface of the MPC FMU)
         # the controller interface of the MPC FMU: inputs, contiguous, and omega[1..4]
         self._in, self._omega = _ports.declare_controller_ports(self)
         inputs = [p.name for p in self.ports if p.causality == INPUT]
