@@ -22,19 +22,24 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
 
 @pytest.fixture(scope="module")
-def scenario_run(fmu_paths: dict[str, Path]) -> Callable[[str, str], RunResult]:
-    """Run a scenario variant once per module, with the FMUs of this test session."""
+def scenario_run(fmu_paths: dict[str, Path], fmu_build_dir: Path,
+                 tmp_path_factory: pytest.TempPathFactory) -> Callable[[str, str], RunResult]:
+    """Run a scenario variant once per module, with the FMUs built by this test session.
+
+    The scenario file is used as written, with its ``../fmus/build/`` paths pointed at the session's
+    build folder (the same sources as ``make fmus``), so variants that replace a component work too.
+    """
     cache: dict[tuple[str, str], RunResult] = {}
-    replace = {name: path for name, path in fmu_paths.items()}
+    folder = tmp_path_factory.mktemp("scenarios")
 
     def get(stem: str, variant: str) -> RunResult:
         key = (stem, variant)
         if key not in cache:
-            sc = load_scenario(SCENARIOS / f"{stem}.toml", variant)
-            # use the FMUs built by the test session (same sources as fmus/build/)
-            for comp in sc.components.values():
-                comp.fmu = replace[comp.fmu.stem]
-            cache[key] = run(sc)
+            path = folder / f"{stem}.toml"
+            if not path.exists():
+                text = (SCENARIOS / f"{stem}.toml").read_text()
+                path.write_text(text.replace('"../fmus/build/', f'"{fmu_build_dir}/'))
+            cache[key] = run(load_scenario(path, variant))
             assert cache[key].ok, cache[key].fault
         return cache[key]
 
