@@ -11,7 +11,7 @@ compared with the orchestrator's Jacobi run of the same scenario.
 Tolerance and why: the masters have the same Jacobi semantics (docs/interop.md), so the same FMU code
 computes the same numbers up to the rounding of the communication times (libcosim: integer ns;
 ecos: ``t += h``), a few ulp, which the closed loop carries along without amplifying them beyond
-~1e-10 over the run (measured: states <= 1e-13, rotor commands <= 6e-11 rad/s). Discrete events
+~1e-10 over the run (measured with the step setpoint: states <= 5.1e-13, every signal <= 2.3e-10). Discrete events
 must be identical: the number of OSQP iterations of every MPC solve is compared exactly (a change of
 one iteration would move the command by the solver tolerance, ~1e-4). ATOL = 1e-9 (m, rad, m/s,
 rad/s, m/s2) is far below any change of semantics: the Gauss-Seidel run of the same scenario
