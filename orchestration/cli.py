@@ -179,7 +179,7 @@ def entry() -> None:
 
     The interpreter's finalisation is skipped (after flushing): with pythonfmu 0.7.0 FMUs loaded,
     and above all after failed FMU calls, tearing the interpreter down can abort the process
-    (``corrupted double-linked list``, seen in 2 to 5 of 8 such test processes) after all the work
+    (``corrupted double-linked list``, seen in 25-65 % of such test processes) after all the work
     is done and written, which would turn the run's exit status into a signal.
     """
     status = main()
