@@ -58,6 +58,7 @@ import numpy as np
 
 from .checks import is_positive_number
 from .errors import ScenarioError, suggest
+from .signals import signal_name
 
 __all__ = [
     "ParameterSpec",
@@ -430,20 +431,11 @@ def execute_run_process(run: RunSpec, timeout: float | None = None, tmp_root: st
         if row_file.is_file():
             return json.loads(row_file.read_text())
         tail = log_file.read_text(errors="replace").strip().splitlines()[-5:]
-        how = f"was killed by signal {-code} ({_signal_name(-code)})" if code < 0 else f"ended with exit status {code}"
+        how = f"was killed by signal {-code} ({signal_name(-code)})" if code < 0 else f"ended with exit status {code}"
         return _failed_row(run, f"RunCrashed: the run's process {how} before reporting"
                                 + (": " + " | ".join(tail) if tail else ""), time.perf_counter() - start)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-
-
-def _signal_name(signum: int) -> str:
-    import signal
-
-    try:
-        return signal.Signals(signum).name
-    except ValueError:
-        return f"signal {signum}"
 
 
 def _child_main(spec_file: str, row_file: str) -> None:

@@ -62,3 +62,13 @@ def test_the_guards_forwarded_sigint_gets_through_a_handler_that_swallows_sigint
     proc.send_signal(signal.SIGUSR1)  # FORWARDED_SIGINT
     out, _ = proc.communicate(timeout=30)
     assert out.strip() == "KeyboardInterrupt SIGINT 130"
+
+
+def test_a_given_signal_number_is_named_by_the_standard_library_or_by_its_number() -> None:
+    """The rule every crash message uses (isolation, guard, sweep): ``signal.Signals`` name, else 'signal N'."""
+    from orchestration.signals import signal_name
+
+    assert signal_name(int(signal.SIGSEGV)) == signal.Signals.SIGSEGV.name == "SIGSEGV"
+    assert signal_name(int(signal.SIGKILL)) == "SIGKILL"
+    unknown = max(int(s) for s in signal.Signals) + 1
+    assert signal_name(unknown) == f"signal {unknown}"
