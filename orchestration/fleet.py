@@ -26,6 +26,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from .errors import ScenarioError, suggest
+from .names import split_known
 
 __all__ = ["expand_fleet"]
 
@@ -33,9 +34,10 @@ _FLEET_KEYS = ("count", "template", "start_values")
 
 
 def _pattern(names: Sequence[str]) -> re.Pattern[str]:
-    # a component name at the start of a 'comp.var' reference, not inside another identifier
+    # a component name at the start of a 'comp.var' reference, bare or quoted ("DP Controller".x), not
+    # inside another identifier or another quoted name; the longest first (Vessel.Thruster before Vessel)
     alternatives = "|".join(sorted((re.escape(n) for n in names), key=len, reverse=True))
-    return re.compile(rf"(?<![\w.])({alternatives})(?=\.)")
+    return re.compile(rf"""(?<![\w.'"])(?P<q>["']?)(?P<name>{alternatives})(?P=q)(?=\.)""")
 
 
 def _mentions(text: Any, pat: re.Pattern[str]) -> bool:
@@ -49,7 +51,7 @@ def _mentions(text: Any, pat: re.Pattern[str]) -> bool:
 def _rename(value: Any, pat: re.Pattern[str], i: int) -> Any:
     """Rewrite every template reference in strings (recursively in lists and tables) for vehicle i."""
     if isinstance(value, str):
-        return pat.sub(lambda m: f"{m.group(1)}_{i}", value)
+        return pat.sub(lambda m: f"{m['q']}{m['name']}_{i}{m['q']}", value)
     if isinstance(value, list):
         return [_rename(v, pat, i) for v in value]
     if isinstance(value, dict):
@@ -134,10 +136,10 @@ def expand_fleet(data: Mapping[str, Any], file: str = "<scenario>") -> dict[str,
 
     new_components = _expand_components(components, template, count, file)
     for key, values in fleet.get("start_values", {}).items():
-        comp, dot, var = key.partition(".")
-        if not dot or comp not in template:
+        comp, var = split_known(key, template) or ("", key)
+        if comp not in template:
             raise ScenarioError(f"[fleet.start_values]: '{key}' must be 'template_component.variable'", file=file,
-                                component=comp, variable=var or key, suggestions=suggest(comp, template))
+                                component=comp or None, variable=var, suggestions=suggest(comp or key, template))
         if not isinstance(values, list) or len(values) != count:
             raise ScenarioError(f"[fleet.start_values]: '{key}' needs a list of {count} values (one per vehicle)",
                                 file=file, component=comp, variable=var)

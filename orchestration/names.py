@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import fnmatch
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from .interface import FMUInterface, Variable
 
 __all__ = ["Ref", "compress_names", "element_of", "format_name", "is_expression", "quote", "resolve_names",
-           "resolve_pattern", "split_name", "split_text"]
+           "resolve_pattern", "split_known", "split_name", "split_text"]
 
 _RANGE = re.compile(r"^(?P<base>.+)\[(?P<a>\d+):(?P<b>\d+)\]$")
 _ELEM = re.compile(r"^(?P<base>.+)\[(?P<i>\d+)\]$")
@@ -129,18 +129,28 @@ def compress_names(names: Sequence[str]) -> list[str]:
     return out
 
 
+def split_known(text: str, components: Iterable[str]) -> tuple[str, str] | None:
+    """``(component, variable)`` of ``component.variable`` given the component names there are.
+
+    A bare component is the longest of ``components`` that the text starts with (followed by ``.``),
+    so ``Vessel.Thruster.rpm`` finds ``Vessel.Thruster``; otherwise (quoted, or no known name) as
+    :func:`split_text`. The component returned need not be one of ``components``: check it.
+    """
+    t = text.strip()
+    if t[:1] not in _QUOTES:
+        known = [c for c in components if t.startswith(c + ".") and len(t) > len(c) + 1]
+        if known:
+            comp = max(known, key=len)
+            return comp, _unquote(t[len(comp) + 1:])
+    return split_text(t)
+
+
 def split_name(text: str, interfaces: Mapping[str, Any], file: str, where: str) -> tuple[str, str]:
     """``(component, variable)`` of ``component.variable``; the component must be a key of ``interfaces``.
 
     A bare component is the longest component name the text starts with (followed by ``.``).
     """
-    t = text.strip()
-    if t[:1] not in _QUOTES:
-        known = [c for c in interfaces if t.startswith(c + ".") and len(t) > len(c) + 1]
-        if known:
-            comp = max(known, key=len)
-            return comp, _unquote(t[len(comp) + 1:])
-    parts = split_text(t)
+    parts = split_known(text, interfaces)
     if parts is None:
         raise ScenarioError(f"{where}: expected 'component.variable' (quote a component name that is not an "
                             f"identifier: \"DP Controller\".x), got '{text}'", file=file, variable=text)

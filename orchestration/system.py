@@ -457,7 +457,7 @@ def _metric(m: MetricSpec, scenario: Scenario, interfaces: Mapping[str, FMUInter
         if len(found) != 1:
             raise ScenarioError(f"{where}: '{name}' is a vector of {len(found)} elements; name one element, "
                                 f"e.g. '{found[0].name}'", file=file, component=found[0].component,
-                                variable=name.partition(".")[2])
+                                variable=split_name(name, interfaces, file, where)[1])
         refs += found
     return parsed, refs
 

@@ -87,3 +87,35 @@ def test_a_component_named_like_a_generated_vehicle_member_is_refused_not_droppe
     out = expand_fleet(dict(BASE, components={**BASE["components"], "plant_3": {"fmu": "mine.fmu"}}))
     assert out["components"]["plant_3"] == {"fmu": "mine.fmu"}
     assert [n for n in out["components"] if n.startswith("plant")] == ["plant_1", "plant_2", "plant_3"]
+
+
+def test_template_components_with_a_dot_or_a_space_are_found_quoted_or_bare() -> None:
+    """``Vessel.Thruster`` holds a dot and ``DP Controller`` a space (SSP names; quoted in a scenario file)."""
+    data = {
+        "simulation": {"stop": 1.0, "step": 0.1},
+        "components": {"Vessel": {"fmu": "v.fmu"}, "Vessel.Thruster": {"fmu": "t.fmu"},
+                       "DP Controller": {"fmu": "c.fmu"}},
+        "connections": [{"from": "'DP Controller'.y", "to": '"Vessel.Thruster".rpm'},
+                        {"from": "Vessel.Thruster.rpm", "to": "Vessel.u"}],
+        "metrics": [{"name": "top", "kind": "max", "expr": 'abs("Vessel.Thruster".rpm) + Vessel.u'}],
+        "fleet": {"count": 2, "template": ["Vessel.Thruster", "DP Controller"],
+                  "start_values": {'"Vessel.Thruster".rpm_max': [10.0, 20.0],
+                                   "'DP Controller'.gain": [1.0, 2.0], "Vessel.Thruster.d": [0.1, 0.2]}},
+    }
+    out = expand_fleet(data)
+    assert list(out["components"]) == ["Vessel", "Vessel.Thruster_1", "Vessel.Thruster_2", "DP Controller_1",
+                                       "DP Controller_2"]
+    assert out["components"]["Vessel.Thruster_2"]["start_values"] == {"rpm_max": 20.0, "d": 0.2}
+    assert out["components"]["DP Controller_1"]["start_values"] == {"gain": 1.0}
+    assert [(c["from"], c["to"]) for c in out["connections"]] == [
+        ("'DP Controller_1'.y", '"Vessel.Thruster_1".rpm'), ("'DP Controller_2'.y", '"Vessel.Thruster_2".rpm'),
+        ("Vessel.Thruster_1.rpm", "Vessel.u"), ("Vessel.Thruster_2.rpm", "Vessel.u")]
+    assert [m["expr"] for m in out["metrics"]] == ['abs("Vessel.Thruster_1".rpm) + Vessel.u',
+                                                   'abs("Vessel.Thruster_2".rpm) + Vessel.u']
+
+
+@pytest.mark.parametrize("key", ["plant", "plnt.m", '"plant.m'])
+def test_a_fleet_start_value_key_without_a_template_component_is_refused(key: str) -> None:
+    with pytest.raises(ScenarioError, match=r"\[fleet.start_values\]: .* must be 'template_component.variable'"
+                                            r".*did you mean 'plant'"):
+        expand_fleet(dict(BASE, fleet={"count": 2, "template": ["plant"], "start_values": {key: [1.0, 2.0]}}))

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from orchestration import ScenarioError, parse_scenario
-from orchestration.names import format_name, quote, split_text
+from orchestration.names import format_name, quote, split_known, split_text
 from orchestration.scenario import apply_overrides
 from orchestration.ssp import export_ssp
 from orchestration.ssp_import import import_ssp
@@ -90,6 +90,26 @@ def test_a_typo_in_a_quoted_name_gets_the_same_suggestion(fmu: Path) -> None:
     sc = _scenario(fmu, [("'DP Controller'.yy[1]", "Vessel.Thruster.u")])
     with pytest.raises(ScenarioError, match=r"component 'DP Controller'.*no variable 'yy\[1\]'.*did you mean 'y\[1\]'"):
         build_system(sc, emit_warnings=False)
+
+
+@pytest.mark.parametrize("expr", ['"Vessel.Thruster".y', "Vessel.Thruster.y", "2 * 'Vessel.Thruster'.y"])
+def test_a_vector_in_a_metric_names_the_variable_of_a_component_with_a_dot(fmu: Path, expr: str) -> None:
+    """The component ``Vessel.Thruster`` holds a dot: the variable named is ``y``, not ``Thruster.y``."""
+    sc = _scenario(fmu, WIRING, metrics=[{"name": "e", "kind": "max", "expr": expr}])
+    with pytest.raises(ScenarioError) as info:
+        build_system(sc, emit_warnings=False)
+    assert (info.value.component, info.value.variable) == ("Vessel.Thruster", "y")
+    assert "'Vessel.Thruster.y' is a vector of 2 elements" in str(info.value)
+
+
+def test_split_known_takes_the_longest_known_component_or_the_quoted_one() -> None:
+    known = ["Vessel", "Vessel.Thruster", "DP Controller"]
+    assert split_known("Vessel.Thruster.rpm", known) == ("Vessel.Thruster", "rpm")
+    assert split_known("Vessel.rpm", known) == ("Vessel", "rpm")
+    assert split_known('"Vessel.Thruster".rpm', known) == ("Vessel.Thruster", "rpm")
+    assert split_known("'Vessel.Thruster 2'.rpm", known) == ("Vessel.Thruster 2", "rpm")  # not known: as written
+    assert split_known("DP Controller.'flow rate'", known) == ("DP Controller", "flow rate")
+    assert split_known("rpm", known) is None and split_known("Vessel", known) is None
 
 
 def test_set_values_take_quoted_names(fmu: Path) -> None:
