@@ -55,8 +55,6 @@ __all__ = [
     "resolve_names",
 ]
 
-_is_expression = is_expression  # the name the plot tests use
-
 
 @dataclass(frozen=True)
 class StartValue:

@@ -9,7 +9,6 @@ import pytest
 
 from orchestration import load_scenario, run
 from orchestration.errors import ScenarioError
-from orchestration.system import _is_expression
 
 pytestmark = pytest.mark.integration
 
@@ -24,15 +23,6 @@ ylabel = "m, m/s²"
 [[plots.panels]]
 signals = ["plant.omega_applied[1:4]"]
 """
-
-
-def test_is_expression() -> None:
-    assert not _is_expression("plant.x")
-    assert not _is_expression("plant.omega_applied[1:4]")
-    assert not _is_expression("disturbance.*")
-    assert _is_expression("disturbance.force[3] / 1.12")
-    assert _is_expression("hypot(plant.x, plant.y)")
-    assert _is_expression("plant.x*2")
 
 
 def test_panel_plot_with_expressions_is_written(tmp_path: Path, open_loop_scenario: Callable[[Path], Path]) -> None:

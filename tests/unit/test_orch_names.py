@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from orchestration import ScenarioError, parse_scenario
-from orchestration.names import format_name, quote, split_known, split_text
+from orchestration.names import format_name, is_expression, quote, split_known, split_text
 from orchestration.scenario import apply_overrides
 from orchestration.ssp import export_ssp
 from orchestration.ssp_import import import_ssp
@@ -64,6 +64,16 @@ def test_split_and_quote_are_inverse() -> None:
     assert quote("plant") == "plant" and quote("DP Controller") == '"DP Controller"'
     assert split_text("plant.'flow rate'") == ("plant", "flow rate")
     assert split_text("noDot") is None and split_text('"open.x') is None
+
+
+def test_is_expression() -> None:
+    """How a plot line is told from a signal name (system's plot lines): operators, calls, spaces."""
+    assert not is_expression("plant.x")
+    assert not is_expression("plant.omega_applied[1:4]")
+    assert not is_expression("disturbance.*")
+    assert is_expression("disturbance.force[3] / 1.12")
+    assert is_expression("hypot(plant.x, plant.y)")
+    assert is_expression("plant.x*2")
 
 
 def test_quoted_and_qualified_names_resolve_and_stay_verbatim(fmu: Path) -> None:
