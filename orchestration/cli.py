@@ -12,8 +12,9 @@
 Each sub-command is one ``_add_<name>(subparsers)`` function that declares its options and sets
 its handler (``handler(args) -> exit status``); :func:`main` dispatches.
 
-Exit status: 0 success; 1 the run stopped on a fault (results up to the fault are written), or a
-variant or sweep run failed; 2 invalid scenario, FMU or arguments; 130 interrupted (SIGINT).
+Exit status: 0 success; 1 the run stopped on a fault (results up to the fault are written), a figure
+could not be drawn, or a variant or sweep run failed; 2 invalid scenario, FMU or arguments; 130
+interrupted (SIGINT).
 
 Examples::
 
@@ -36,7 +37,7 @@ from typing import Any
 
 # compare, osp, plots, preflight, report, ssp and sweep are imported by the commands that use them (issue 13:
 # a run's start-up pays only for what it runs)
-from . import checks, guard, isolation, outdir, realtime, signals
+from . import checks, guard, isolation, outdir, plot_worker, realtime, signals
 from .errors import ScenarioError, ScenarioWarning
 from .interface import binary_name, load_interface
 from .names import compress_names
@@ -127,6 +128,14 @@ def _run(args: argparse.Namespace) -> int:
         formats = parse_formats(args.format)
     except ValueError as exc:
         raise ScenarioError(str(exc), variable="--format") from exc
+    # the figures are drawn in a process of their own, forked before any FMU is loaded: it imports matplotlib
+    # while the run goes on and draws while the signals, metrics, manifest and report are written (issue 13)
+    with plot_worker.started(enabled=not args.no_plots) as figures:
+        return _run_with(args, formats, figures)
+
+
+def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any) -> int:
+    """``run`` with its plotting process ``figures`` (None: figures drawn here, or none)."""
     sc = load_any(args.scenario, args.variant, set_values=dict(parse_assignment(s) for s in args.set),
                   replace=_replacements(args.replace), step=args.step, stop=args.stop, seed=args.seed,
                   **_loop_overrides(args))
@@ -137,21 +146,48 @@ def _run(args: argparse.Namespace) -> int:
     # folder of a scenario holds only its latest run
     with outdir.claim(out, overwrite=args.overwrite or args.out is None), realtime.warnings_as_lines():
         system = build_system(sc)
+        if figures is not None and not system.plots:  # report.html only: no figure to draw
+            figures.close()
+            figures = None
         checks.check_disk(system.n_steps, len(system.recorded), out)
         result = _execute(system, out, progress=False if args.no_progress else None, pacer=pacer,
-                          formats=formats, plots=not args.no_plots)
-    print(f"{sc.name}: {result.status}, {result.steps_done}/{result.n_steps} steps "
-          f"({system.algorithm}, h={system.h:g} s) in {result.wall_time:.3g} s -> {out}")
-    if not args.no_plots:
-        from . import report
+                          formats=formats, plots=not args.no_plots, figures=figures)
+        print(f"{sc.name}: {result.status}, {result.steps_done}/{result.n_steps} steps "
+              f"({system.algorithm}, h={system.h:g} s) in {result.wall_time:.3g} s -> {out}")
+        if not args.no_plots:
+            from . import report
 
-        print(f"  interactive report: {report.write_report(result, Path(out) / 'report.html')}")
+            print(f"  interactive report: {report.write_report(result, Path(out) / 'report.html')}")
+        problem = _figures_written(result, figures)
     for k, v in result.metrics.items():
         print(f"  {k} = {v:.6g}")
     if result.fault is not None:
         print(f"error: {result.fault}", file=sys.stderr)
         return signals.exit_status() if result.status == "interrupted" else EXIT_FAULT
+    if problem is not None:
+        print(f"error: {problem}", file=sys.stderr)
+        return EXIT_FAULT
     return EXIT_OK
+
+
+def _figures_written(result: Any, figures: Any) -> str | None:
+    """Wait for the plotting process's figures; on a failure, the manifest lists only the files written and says
+    why (``figures_error``). Returns the one-line failure or None."""
+    if figures is None or not figures.submitted:
+        return None
+    done, problem = figures.wait()
+    if problem is None:
+        return None
+    from .observers import write_json
+
+    missing = {p.name for p in figures.submitted} - {p.name for p in done}
+    manifest = result.manifest
+    manifest["files"] = [f for f in manifest.get("files", []) if f not in missing]
+    manifest["figures_error"] = problem
+    result.files = [f for f in result.files if f.name not in missing]
+    if result.out_dir is not None:
+        write_json(Path(result.out_dir) / "manifest.json", manifest)
+    return problem
 
 
 def _isolate(sc: Scenario, names: Sequence[str], timeout: float | None) -> None:

@@ -140,14 +140,19 @@ class Execution:
         (:mod:`orchestration.results_io`).
     plots : bool
         Write the scenario's figures (after the signals and metrics; False skips matplotlib altogether).
+    figures : PlotWorker, optional
+        Where the figures are drawn: an :class:`orchestration.plot_worker.PlotWorker` (a process of its
+        own, sent the figures before the signals are written; the caller waits for it) or None (here,
+        after the signals and metrics).
     """
 
     def __init__(self, system: System, *, slave_factory: SlaveFactory | None = None, progress: bool | None = False,
                  progress_after: float = 3.0, pacer: Any | None = None, record_memory: int = 256 << 20,
-                 formats: Sequence[str] = ("csv",), plots: bool = True) -> None:
+                 formats: Sequence[str] = ("csv",), plots: bool = True, figures: Any | None = None) -> None:
         self.system = system
         self.formats = tuple(formats)
         self.plots = plots
+        self.figures = figures
         self.pacer = pacer
         # components with isolation = "process" in their scenario table run in worker processes
         self.factory = slave_factory or factory_for_system(system, default_slave_factory) or default_slave_factory
@@ -312,6 +317,13 @@ class Execution:
         algorithm = alg.name if alg is not None else system.scenario.simulation.algorithm
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
+            jobs: list[Any] = []
+            if t.size and self.plots and system.plots:
+                from .plots import figure_jobs
+
+                jobs = figure_jobs(system.plots, out, t, sig, units)
+                if self.figures is not None:  # drawn in the plotting process while the rest is written
+                    self.figures.submit(jobs)
             if recorder is not None:
                 files += list(recorder.write_csv(out / "signals.csv"))
                 if "parquet" in self.formats:
@@ -322,21 +334,12 @@ class Execution:
                 "metrics": {spec.name: {"value": metrics[spec.name], "kind": spec.kind, "expr": spec.expr,
                                         "window": list(spec.window) if spec.window else None}
                             for spec, _ in system.metrics}}))
-            if t.size and self.plots:
-                from .plots import plot_panels, plot_signals
-                for pl, panels in system.plots:
-                    if pl.panels:
-                        files.append(plot_panels(out / pl.file, t, sig, panels, units=units, title=pl.title,
-                                                 panel_specs=pl.panels))
-                        continue
-                    items = panels[0]
-                    if all(name is not None for _, name, _ in items):
-                        names = [name for _, name, _ in items if name is not None]
-                        files.append(plot_signals(out / pl.file, t, sig, names, units=units,
-                                                  title=pl.title, ylabel=pl.ylabel))
-                    else:
-                        files.append(plot_panels(out / pl.file, t, sig, panels, units=units, title=pl.title,
-                                                 panel_specs=[_single_panel(pl)]))
+            if jobs and self.figures is not None:
+                files += [job.path for job in jobs]
+            elif jobs:
+                from .plots import render
+
+                files += [render(job) for job in jobs]
         manifest = build_manifest(system, algorithm=algorithm, step=h, status=status, wall_time=wall,
                                   steps_done=steps_done, n_steps=n_steps, fault=str(fault) if fault else None,
                                   files=[str(f.name) for f in files] + (["manifest.json"] if out else []))
@@ -352,12 +355,6 @@ class Execution:
                          steps_done=steps_done, n_steps=n_steps, wall_time=wall, out_dir=out,
                          loop_time=self.loop_time, files=files, manifest=manifest, system=system,
                          termination=str(end) if end is not None else None, text=text)
-
-
-def _single_panel(pl: Any) -> Any:
-    from .scenario import PanelSpec
-
-    return PanelSpec(pl.signals, pl.ylabel)
 
 
 def run(scenario: Scenario | System, out_dir: str | Path | None = None, *,

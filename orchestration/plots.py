@@ -1,7 +1,9 @@
 """Every figure of the orchestrator, as PNG files (matplotlib, Agg backend).
 
 - :func:`plot_signals`, :func:`plot_panels`: the ``[[plots]]`` of a scenario (one axis, or a
-  column of panels sharing the time axis);
+  column of panels sharing the time axis); :func:`figure_jobs` lists a run's figures as picklable
+  :class:`FigureJob` values and :func:`render` draws one (in the run's process, or in the plotting
+  process of :mod:`orchestration.plot_worker`);
 - :func:`overlay_metric_figures`: one figure per metric expression with every variant of a
   comparison (``uuv-cosim compare``);
 - :func:`sweep_summary_figure`: each metric of a sweep against its parameter, or its
@@ -11,12 +13,14 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["overlay_metric_figures", "plot_panels", "plot_signals", "sweep_summary_figure"]
+__all__ = ["FigureJob", "figure_jobs", "overlay_metric_figures", "plot_panels", "plot_signals", "render",
+           "sweep_summary_figure"]
 
 
 # PNG zlib level: 1 writes a figure of four 4000-point panels in a third of the CPU of PIL's default 6,
@@ -151,6 +155,79 @@ def plot_panels(path: str | Path, time: np.ndarray, signals: Mapping[str, np.nda
     _fixed_layout(fig, len(panels), title=bool(title))
     _save(fig, path)
     return path
+
+
+@dataclass
+class FigureJob:
+    """One ``[[plots]]`` figure of a run, everything it needs and nothing else (picklable).
+
+    Attributes
+    ----------
+    kind : str
+        ``"panels"`` (:func:`plot_panels`) or ``"signals"`` (:func:`plot_signals`).
+    path : pathlib.Path
+        The PNG file.
+    time : ndarray, shape (n,)
+        s.
+    signals : dict of str to ndarray
+        The recorded signals the figure draws (its expressions' signals included).
+    options : dict
+        The other keyword arguments of the plotting function (panels, units, title, ...).
+    """
+
+    kind: str
+    path: Path
+    time: np.ndarray
+    signals: dict[str, np.ndarray]
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+def _used_signals(panels: Sequence[Sequence[Any]]) -> list[str]:
+    """The recorded signals a figure's panels read: its signal names and its expressions' signals."""
+    names: list[str] = []
+    for items in panels:
+        for _, name, expr in items:
+            names.extend([name] if name is not None else expr.signals.values())
+    return list(dict.fromkeys(names))
+
+
+def figure_jobs(plots: Sequence[tuple[Any, Sequence[Sequence[Any]]]], out: Path, time: np.ndarray,
+                signals: Mapping[str, np.ndarray], units: Mapping[str, str]) -> list[FigureJob]:
+    """The figures of a run's ``[[plots]]`` (:attr:`orchestration.system.System.plots`) as jobs for :func:`render`.
+
+    Parameters
+    ----------
+    plots : sequence of (PlotSpec, panels)
+    out : pathlib.Path
+        The run's output folder (each figure's file is ``out / spec.file``).
+    time : ndarray
+        Recorded communication points, s.
+    signals, units : mapping
+        The run's numeric signals and their units.
+    """
+    from .scenario import PanelSpec
+
+    jobs = []
+    for pl, panels in plots:
+        used = _used_signals(panels)
+        data = {n: signals[n] for n in used}
+        units_used = {n: units[n] for n in used if n in units}
+        items = panels[0] if panels else []
+        if not pl.panels and all(name is not None for _, name, _ in items):
+            names = [name for _, name, _ in items if name is not None]
+            jobs.append(FigureJob("signals", out / pl.file, time, data, {
+                "names": names, "units": units_used, "title": pl.title, "ylabel": pl.ylabel}))
+            continue
+        specs = list(pl.panels) if pl.panels else [PanelSpec(pl.signals, pl.ylabel)]
+        jobs.append(FigureJob("panels", out / pl.file, time, data, {
+            "panels": panels, "units": units_used, "title": pl.title, "panel_specs": specs}))
+    return jobs
+
+
+def render(job: FigureJob) -> Path:
+    """Draw and save one :class:`FigureJob`; returns its file."""
+    draw = {"panels": plot_panels, "signals": plot_signals}[job.kind]
+    return draw(job.path, job.time, job.signals, **job.options)
 
 
 def overlay_metric_figures(out_dir: str | Path, results: Mapping[str, Any], metrics: Sequence[Any]) -> list[Path]:
