@@ -54,7 +54,7 @@ import numpy as np
 
 from . import errors as _errors
 from .errors import FMUCallError, SimulationFault
-from .isolation_worker import GET_FAILED, HOT, OK, OP_GET, OP_STEP, SLOW, STEP_REPLY
+from .isolation_worker import GET_FAILED, HOT, OK, OP_GET, OP_STEP, SLOW, STEP_REPLY, Channel
 from .scenario import ISOLATION_MODES
 from .signals import signal_name
 from .system import FMUInterface, StartValue, Variable
@@ -68,6 +68,7 @@ CLOSE_TIMEOUT = 10.0
 _STDERR_TAIL = 2000
 _LIVE: weakref.WeakSet = weakref.WeakSet()
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[1])
+_IN_WORKER = False  # set in a forked worker: the master's slaves it inherited are not its own
 
 
 def live_workers() -> list[int]:
@@ -134,6 +135,71 @@ def _memfd(size: int) -> int:
     return fd
 
 
+WORKER_START_VARIABLE = "UUV_COSIM_WORKER_START"
+"""Environment variable: ``exec`` starts every worker as a new interpreter (default: forked from the master)."""
+
+
+def _fork_allowed() -> bool:
+    """Workers are forked from the master when it can: POSIX, one Python thread (no lock held by another)."""
+    import threading
+
+    return (hasattr(os, "fork") and threading.active_count() == 1
+            and os.environ.get(WORKER_START_VARIABLE, "fork") != "exec")
+
+
+class _ForkedProcess:
+    """A forked worker's process, with the part of :class:`subprocess.Popen`'s interface used here."""
+
+    def __init__(self, pid: int) -> None:
+        self.pid = pid
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        """The exit code (negative: the signal) once the process has ended, else None."""
+        if self.returncode is None:
+            try:
+                pid, status = os.waitpid(self.pid, os.WNOHANG)
+            except ChildProcessError:  # reaped by someone else: its status is lost
+                self.returncode = 0
+                return 0
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        """Wait ``timeout`` s at most for the end (subprocess.TimeoutExpired after)."""
+        deadline = None if timeout is None else _time.monotonic() + timeout
+        pause = 0.0005
+        while self.poll() is None:
+            if deadline is not None and _time.monotonic() > deadline:
+                raise subprocess.TimeoutExpired("isolated FMU worker", timeout or 0.0)
+            _time.sleep(pause)
+            pause = min(2 * pause, 0.02)
+        return self.returncode  # type: ignore[return-value]
+
+
+def _start_worker(sock: Any, stderr: Any, tmp: str, python: str | None) -> Any:
+    """Start the worker serving ``sock``: forked (ms) or, with ``python`` or when fork is unsafe, a new interpreter."""
+    global _IN_WORKER
+    if python is None and _fork_allowed():
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:
+            _IN_WORKER = True
+            from .isolation_worker import forked_main
+
+            forked_main(sock, stderr.fileno(), tmp)  # never returns
+        return _ForkedProcess(pid)
+    env = dict(os.environ, TMPDIR=tmp,
+               PYTHONPATH=os.pathsep.join(p for p in (_PACKAGE_ROOT, os.environ.get("PYTHONPATH")) if p))
+    return subprocess.Popen(
+        [python or sys.executable, "-c", "import sys; from orchestration.isolation_worker import main; "
+         "main(sys.argv[1:])", str(sock.fileno())],
+        pass_fds=(sock.fileno(),), env=env, stdin=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
+
+
 class IsolatedSlave:
     """An FMU hosted in a worker process, with the interface of :class:`~orchestration.slave.FMUSlave`.
 
@@ -178,28 +244,21 @@ class IsolatedSlave:
         self._tmp = tempfile.mkdtemp(prefix=f"uuv-cosim-worker-{name}-")
         self._err = tempfile.TemporaryFile(dir=self._tmp)  # noqa: SIM115 (open for the worker's life)
         import socket  # here, not before a run's first step: only isolated FMUs need it (issue 13)
-        from multiprocessing.connection import Connection
 
         parent, child = socket.socketpair()
-        env = dict(os.environ, TMPDIR=self._tmp,
-                   PYTHONPATH=os.pathsep.join(p for p in (_PACKAGE_ROOT, os.environ.get("PYTHONPATH")) if p))
         try:
-            self._proc = subprocess.Popen(
-                [python or sys.executable, "-c", "import sys; from orchestration.isolation_worker import main; "
-                 "main(sys.argv[1:])", str(child.fileno())],
-                pass_fds=(child.fileno(),), env=env, stdin=subprocess.DEVNULL, stderr=self._err,
-                start_new_session=True)
+            self._proc = _start_worker(child, self._err, self._tmp, python)
         except BaseException:
-            child.close()
             parent.close()
             self._cleanup_files()
             raise
-        child.close()
+        finally:
+            child.close()
         self.pid = self._proc.pid
         _LIVE.add(self)
-        self._conn = Connection(parent.detach())
-        self._poller = select.poll()
-        self._poller.register(self._conn.fileno(), select.POLLIN)
+        self._conn = Channel(parent)
+        self._spin = 0.0                    # s the master polls for a reply before it sleeps (placement)
+        self._stepped = False
         try:
             load_limit = None if timeout is None else max(timeout, LOAD_TIMEOUT_MIN)
             self._slow("load", (name, str(fmu), interface, {"logging_on": logging_on}), "load", None, load_limit)
@@ -261,10 +320,9 @@ class IsolatedSlave:
         """The worker's reply to ``call`` (raises its exception, or the fault of its death or time-out)."""
         conn = self._conn
         try:
-            # one poll(2) on a poller made once (Connection.poll builds a selector per call: ~40 µs)
-            if limit is not None and not self._poller.poll(limit * 1000.0):
+            if not conn.wait(limit, self._spin):
                 raise self._died(call, t, timed_out=limit)
-            reply = conn.recv_bytes()
+            reply = conn.recv()
         except (EOFError, OSError) as exc:
             raise self._died(call, t) from exc
         if reply[:1] == OK:
@@ -282,9 +340,9 @@ class IsolatedSlave:
             self.log = list(log)
         return exc
 
-    def _send(self, data: bytes, call: str, t: float | None) -> None:
+    def _send(self, data: bytes, call: str, t: float | None, fds: list[int] | None = None) -> None:
         try:
-            self._conn.send_bytes(data)
+            self._conn.send(data, fds)
         except (OSError, ValueError) as exc:
             raise self._died(call, t) from exc
 
@@ -317,15 +375,14 @@ class IsolatedSlave:
             buf = np.frombuffer(self._mm, dtype=np.float64, count=n_in + n_out)
             self._shm_in, self._shm_out = buf[:n_in], buf[n_in:]
             self._out, self._inp = out, inp
-            self._send(bytes([SLOW]) + pickle.dumps(("bind", list(reads), list(writes), check_finite)), "bind", None)
-            from multiprocessing.reduction import send_handle
-
-            send_handle(self._conn, fd, self._proc.pid)
+            self._send(bytes([SLOW]) + pickle.dumps(("bind", list(reads), list(writes), check_finite)), "bind", None,
+                       [fd])
         except (OSError, ValueError) as exc:
             raise self._died("bind", None) from exc
         finally:
             os.close(fd)
         self._wait("bind", None, self.timeout)
+        _GROUP.join(self)
 
     def initialize(self, start_values: Sequence[StartValue], start: float, stop: float) -> None:
         """Instantiate, set up the experiment, apply start values, enter initialisation mode."""
@@ -355,6 +412,8 @@ class IsolatedSlave:
         """Send the step (set, ``doStep``, get) and return at once: a master steps several workers in parallel."""
         self._check_alive()
         self._finish_pending()
+        if not _GROUP.placed:
+            _GROUP.observe(self)
         self.time = t
         self._send(HOT.pack(OP_STEP, self._dirty, t, h), self._step_call, t)
         self._dirty = False
@@ -425,19 +484,20 @@ class IsolatedSlave:
         try:
             if self._dead is None and self._proc.poll() is None:
                 try:
+                    conn = self._conn
                     if self._pending is not None:
                         self._pending = None
-                        if self._conn.poll(CLOSE_TIMEOUT):
-                            self._conn.recv_bytes()
-                    self._conn.send_bytes(bytes([SLOW]) + pickle.dumps(("state",)))
-                    if self._conn.poll(CLOSE_TIMEOUT):
-                        reply = self._conn.recv_bytes()
+                        if conn.wait(CLOSE_TIMEOUT):
+                            conn.recv()
+                    conn.send(bytes([SLOW]) + pickle.dumps(("state",)))
+                    if conn.wait(CLOSE_TIMEOUT):
+                        reply = conn.recv()
                         if reply[:1] == OK:
                             self._last_state = pickle.loads(reply[1:])
                             self.log = list(self._last_state.get("log", self.log))
-                    self._conn.send_bytes(bytes([SLOW]) + pickle.dumps(("close",)))
-                    if self._conn.poll(CLOSE_TIMEOUT):
-                        self._conn.recv_bytes()
+                    conn.send(bytes([SLOW]) + pickle.dumps(("close",)))
+                    if conn.wait(CLOSE_TIMEOUT):
+                        conn.recv()
                     self._proc.wait(timeout=CLOSE_TIMEOUT)
                 except (OSError, EOFError, ValueError, subprocess.TimeoutExpired):
                     pass
@@ -448,6 +508,7 @@ class IsolatedSlave:
         finally:
             with contextlib.suppress(Exception):
                 self._conn.close()
+            _GROUP.leave(self)
             self._release_buffer()
             tail = self._stderr_tail() if self._dead is None else ""
             if tail.strip():
@@ -469,8 +530,110 @@ class IsolatedSlave:
         shutil.rmtree(self._tmp, ignore_errors=True)
 
     def __del__(self) -> None:
-        if not getattr(self, "_closed", True):
+        if not getattr(self, "_closed", True) and not _IN_WORKER:  # never in a forked worker
             self.close()
+
+
+PLACEMENT_VARIABLE = "UUV_COSIM_PLACEMENT"
+"""Environment variable: ``off`` leaves the CPUs of the master and its workers to the scheduler."""
+
+
+def _current_cpu() -> int | None:
+    """The CPU this process last ran on (Linux: field 39 of /proc/self/stat), None when unknown."""
+    try:
+        with open("/proc/self/stat", "rb") as fh:
+            stat = fh.read()
+        return int(stat[stat.rindex(b")") + 2:].split()[36])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+class _Group:
+    """The isolated slaves of this (master) process, and the CPUs their processes run on: the placement policy.
+
+    Decided once the master has stepped every isolated FMU once (the first master step), from what
+    it saw: whether a step was started while another was pending (a parallel master: Jacobi) or
+    not (a sequential one: Gauss-Seidel).
+
+    - Sequential: the master and every worker on one CPU, the master's own (of those in its
+      affinity mask). Only one process works at any time; a wake-up on the same CPU is a local
+      context switch (~3 µs a round trip here), one across CPUs of a virtual machine costs tens of µs.
+    - Parallel: POLICY TBD.
+
+    Nothing is done with one CPU in the mask, or with ``UUV_COSIM_PLACEMENT=off``. The master's
+    mask is restored when the last isolated slave closes (sweeps and tests reuse the process).
+    """
+
+    def __init__(self) -> None:
+        self.members: list[IsolatedSlave] = []
+        self.placed = False
+        self.parallel = False
+        self.saved: set[int] | None = None
+        self.plan: dict[str, set[int]] = {}
+
+    def join(self, slave: IsolatedSlave) -> None:
+        self.members.append(slave)
+        if self.placed:
+            self._apply([slave])
+
+    def observe(self, slave: IsolatedSlave) -> None:
+        """Called at each step start until placed: learn the master's kind, place after its first step."""
+        if any(m._pending is not None for m in self.members if m is not slave):
+            self.parallel = True
+        if slave._stepped:
+            self.place()
+        slave._stepped = True
+
+    def place(self) -> None:
+        self.placed = True
+        mode = os.environ.get(PLACEMENT_VARIABLE, "auto")
+        if mode == "off" or not hasattr(os, "sched_setaffinity"):
+            return
+        cpus = sorted(os.sched_getaffinity(0))
+        if len(cpus) < 2:
+            return
+        self.saved = set(cpus)
+        here = _current_cpu()
+        here = here if here in cpus else cpus[0]
+        other = next(c for c in cpus if c != here)
+        self.plan = {"": {here}}
+        if not self.parallel or mode == "one":
+            self.spin = 0.0
+        else:
+            self.spin = float(os.environ.get("UUV_COSIM_SPIN", "0"))
+        heavy = set(os.environ.get("UUV_COSIM_HEAVY", "controller").split(","))
+        for m in self.members:
+            if self.parallel and mode != "one":
+                self.plan[m.name] = {other} if m.name in heavy else {here}
+            else:
+                self.plan[m.name] = {here}
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(0, self.plan[""])
+        self._apply(self.members)
+
+    def _apply(self, slaves: Sequence[IsolatedSlave]) -> None:
+        for m in slaves:
+            cpus = self.plan.get(m.name) or self.plan.get("")
+            if cpus and m.pid is not None:
+                with contextlib.suppress(OSError):
+                    os.sched_setaffinity(m.pid, cpus)
+            sp = float(os.environ.get("UUV_COSIM_WSPIN", "0")) if self.parallel and m.name in set(os.environ.get("UUV_COSIM_HEAVY", "controller").split(",")) else 0.0
+            if sp:
+                m._slow("spin", (sp,), "spin", m.time)
+            m._spin = self.spin if self.parallel and m.name in set(os.environ.get("UUV_COSIM_HEAVY", "controller").split(",")) else 0.0
+
+    def leave(self, slave: IsolatedSlave) -> None:
+        """``slave`` is closed; the last one out restores the master's CPU mask."""
+        if slave in self.members:
+            self.members.remove(slave)
+        if not self.members:
+            if self.saved is not None:
+                with contextlib.suppress(OSError):
+                    os.sched_setaffinity(0, self.saved)
+            self.saved, self.placed, self.parallel, self.plan = None, False, False, {}
+
+
+_GROUP = _Group()
 
 
 def isolating_factory(isolate: Collection[str] | str, timeouts: Mapping[str, float | None] | None = None, *,

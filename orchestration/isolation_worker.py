@@ -26,16 +26,14 @@ after failed FMU calls).
 
 from __future__ import annotations
 
+import contextlib
 import mmap
 import os
 import pickle
 import signal
 import struct
 import sys
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:  # the master imports this module for its constants, before a run's first step (issue 13)
-    from multiprocessing.connection import Connection
+from typing import Any, NoReturn
 
 HOT = struct.Struct("<BBdd")
 """Hot-path command: opcode, dirty flag (inputs changed since the last call), t (s), h (s)."""
@@ -68,11 +66,106 @@ def _die_with_parent() -> None:
         pass
 
 
+FRAME = struct.Struct("!i")
+"""Length prefix of every message on the socket (bytes that follow)."""
+_CHUNK = 1 << 16
+
+
+class Channel:
+    """Framed messages over a Unix stream socket: one ``sendall`` per message, one read for a small one.
+
+    The protocol is strictly one command, one reply, so a read never holds more than one message
+    (the rest of a large one is read after). ``recv`` may first poll without blocking for ``spin``
+    seconds: a reply or command that comes within that time wakes no sleeping process (on
+    separate CPUs of a virtual machine a wake-up costs tens of µs). Descriptors sent with a
+    message (``SCM_RIGHTS``) are collected in :attr:`fds`.
+    """
+
+    def __init__(self, sock: Any) -> None:
+        import socket
+
+        self.sock = sock
+        self.fds: list[int] = []
+        self._rest = b""
+        self._dontwait = socket.MSG_DONTWAIT
+        self._anc = socket.CMSG_SPACE(4 * struct.calcsize("i"))
+        self._scm = (socket.SOL_SOCKET, socket.SCM_RIGHTS)
+        self._poller: Any = None
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def send(self, data: bytes, fds: list[int] | None = None) -> None:
+        """Send one message (with descriptors ``fds``, if any)."""
+        if fds:
+            import socket
+
+            socket.send_fds(self.sock, [FRAME.pack(len(data)) + data], fds)
+        else:
+            self.sock.sendall(FRAME.pack(len(data)) + data)
+
+    def _read(self, flags: int) -> bytes:
+        data, anc, _, _ = self.sock.recvmsg(_CHUNK, self._anc, flags)
+        for level, kind, raw in anc:
+            if (level, kind) == self._scm:
+                self.fds.extend(struct.unpack(f"{len(raw) // 4}i", raw[:len(raw) - len(raw) % 4]))
+        if not data:
+            raise EOFError("the other end closed the connection")
+        return data
+
+    def wait(self, timeout: float | None = None, spin: float = 0.0) -> bool:
+        """Whether a message (or the end) is there within ``timeout`` s (None: wait for ever)."""
+        if self._rest:
+            return True
+        if spin > 0.0:
+            import time
+
+            clock, dontwait = time.perf_counter, self._dontwait
+            until = clock() + spin
+            while True:
+                try:
+                    self._rest = self._read(dontwait)
+                    return True
+                except BlockingIOError:
+                    if clock() > until:
+                        break
+                except EOFError:
+                    return True
+        if timeout is None:
+            return True
+        if self._poller is None:
+            import select
+
+            self._poller = select.poll()
+            self._poller.register(self.sock.fileno(), select.POLLIN)
+        return bool(self._poller.poll(timeout * 1000.0))
+
+    def recv(self) -> bytes:
+        """The next message (blocks); EOFError when the other end is gone."""
+        data, self._rest = self._rest, b""
+        while True:
+            if len(data) >= 4:
+                n = FRAME.unpack_from(data)[0] + 4
+                if len(data) >= n:
+                    if len(data) > n:
+                        self._rest = data[n:]
+                    return data[4:n]
+            data += self._read(0)
+
+    def close(self) -> None:
+        for fd in self.fds:
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        self.fds = []
+        self.sock.close()
+
+
 class _Worker:
     """State of the worker: the slave and the shared buffer."""
 
-    def __init__(self, conn: Connection) -> None:
+    def __init__(self, conn: Channel, spin: float = 0.0) -> None:
         self.conn = conn
+        self.spin = spin
         self.slave: Any = None
         self.mm: mmap.mmap | None = None
 
@@ -82,11 +175,11 @@ class _Worker:
         self.slave = FMUSlave(name, fmu, interface, **options)
 
     def bind(self, reads: list, writes: list, check_finite: bool) -> None:
-        from multiprocessing.reduction import recv_handle
-
         import numpy as np
 
-        fd = recv_handle(self.conn)
+        if not self.conn.fds:
+            raise ValueError("bind: the shared value buffer did not come with the command")
+        fd = self.conn.fds.pop()
         n_in, n_out = len(writes), len(reads)
         self.mm = mmap.mmap(fd, max(8, 8 * (n_in + n_out)))
         os.close(fd)
@@ -96,10 +189,13 @@ class _Worker:
     def serve(self) -> None:
         """Answer commands until ``close`` or the end of the connection."""
         conn = self.conn
+        recv, send, wait, spin = conn.recv, conn.send, conn.wait, self.spin
         unpack = HOT.unpack
         while True:
             try:
-                msg = conn.recv_bytes()
+                if spin:
+                    wait(None, spin)
+                msg = recv()
             except (EOFError, OSError):
                 self.finish()
                 return
@@ -111,26 +207,30 @@ class _Worker:
                         slave.set()
                     if op != OP_STEP:
                         slave.get()
-                        conn.send_bytes(OK)
+                        send(OK)
                         continue
                     end = slave.step(t, h)
                     done = STEP_REPLY.pack(bool(end), slave.time)
                     try:
                         slave.get()
                     except BaseException as exc:  # the step succeeded: the get's error belongs to get()
-                        conn.send_bytes(GET_FAILED + done + pickle.dumps(describe_exception(exc)))
+                        send(GET_FAILED + done + pickle.dumps(describe_exception(exc)))
                         continue
-                    conn.send_bytes(OK + done)
+                    send(OK + done)
                     continue
                 name, *args = pickle.loads(msg[1:])
                 if name == "close":
                     self.finish()
-                    conn.send_bytes(OK)
+                    send(OK)
                     return
+                if name == "spin":
+                    self.spin = spin = float(args[0])
+                    send(OK + pickle.dumps(None))
+                    continue
                 result = self.slow(name, args)
-                conn.send_bytes(OK + pickle.dumps(result))
+                send(OK + pickle.dumps(result))
             except BaseException as exc:  # every failure goes back to the parent, described
-                conn.send_bytes(ERROR + pickle.dumps(describe_exception(exc)))
+                send(ERROR + pickle.dumps(describe_exception(exc)))
 
     def slow(self, name: str, args: list) -> Any:
         s = self.slave
@@ -164,15 +264,26 @@ class _Worker:
             self.slave = None
 
 
+def _reset_signals() -> None:
+    """The worker's signal handling: SIGINT ignored (the parent decides), the rest as in a fresh process."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for name in ("SIGTERM", "SIGHUP", "SIGUSR1", "SIGUSR2", "SIGQUIT", "SIGPIPE"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_DFL)
+    with contextlib.suppress(ValueError, AttributeError):
+        signal.set_wakeup_fd(-1)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_SETMASK, set())
+
+
 def main(argv: list[str] | None = None) -> None:
     """Serve the parent on the socket whose descriptor is ``argv[0]``; ends the process."""
     args = sys.argv[1:] if argv is None else argv
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _reset_signals()
     _die_with_parent()
-    from multiprocessing.connection import Connection
+    import socket
 
-    conn = Connection(int(args[0]))
+    conn = Channel(socket.socket(fileno=int(args[0])))
     status = 0
     try:
         _Worker(conn).serve()
@@ -181,6 +292,43 @@ def main(argv: list[str] | None = None) -> None:
     from .process_exit import exit_process
 
     exit_process(status)  # the exit policy of the command line (pythonfmu 0.7 teardown defect)
+
+
+def forked_main(sock: Any, stderr_fd: int, tmp: str) -> NoReturn:
+    """Entry of a worker forked from the master (:func:`os.fork`, no new interpreter to start): never returns.
+
+    The child has a copy of the master's memory: it keeps only its socket ``sock`` and standard
+    output, sends its standard error to ``stderr_fd``, extracts FMUs under ``tmp``, runs in a
+    session of its own, never runs the master's cleanups or finalizers (it ends with
+    :func:`os._exit`, which also avoids the pythonfmu 0.7 teardown defect) and never collects the
+    master's objects (:func:`gc.freeze`).
+    """
+    status = 4
+    try:
+        import gc
+        import tempfile
+
+        gc.freeze()
+        os.setsid()
+        _reset_signals()
+        _die_with_parent()
+        null = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(null, 0)
+        os.dup2(stderr_fd, 2)
+        keep = sock.fileno()
+        os.closerange(3, keep)
+        os.closerange(keep + 1, 1 << 20)
+        os.environ["TMPDIR"] = tmp
+        tempfile.tempdir = None
+        status = 0
+        _Worker(Channel(sock)).serve()
+    except BaseException:  # the parent sees the end of the connection and the status
+        status = 4
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(status)
 
 
 if __name__ == "__main__":
