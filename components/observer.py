@@ -216,8 +216,9 @@ class ExtendedStateObserver:
         self._v = np.zeros(self.n + 10)
         self._z = self._v[: self.n]
         self._z_new = np.zeros(self.n)
-        self._last_gains: ObserverGains | None = None
-        self._last_key: tuple[float, float] | None = None
+        self._recent: dict[tuple[float, float], ObserverGains] = {}
+        """(h, yaw key) as passed -> gains: a master's step sizes t_(k+1) - t_k differ from h by an ulp from
+        step to step; one dictionary look-up finds the gains of each (:meth:`gains` rounds h to 12 digits)."""
         self._initialized = False
         self.linearization_yaw = self.psi0
         """Yaw (rad) of the model used by the last step."""
@@ -372,10 +373,12 @@ class ExtendedStateObserver:
             self._initialized = True
             return self.xhat, self.dhat
         key = (h, self._yaw_key(float(yv[5])))
-        g = self._last_gains if key == self._last_key else None
+        g = self._recent.get(key)
         if g is None:
             g = self.gains(h, key[1])
-            self._last_gains, self._last_key = g, key
+            if len(self._recent) >= 64:
+                self._recent.clear()  # ever new step sizes or yaws: bounded memory
+            self._recent[key] = g
         self.linearization_yaw = g.psi0
         # dnu = Ω|Ω| - nu0
         du = v[n : n + 4]

@@ -185,6 +185,13 @@ class PortSlave(ToolBase):
         self._feedthrough = False
         self._plans: dict[tuple[int, ...], tuple[slice | np.ndarray, frozenset[int]]] = {}
         """Value references of a batched get/set -> (index into :attr:`real_values`, fixed parameters among them)."""
+        self._get_memo: tuple[list[int] | None, Any] = (None, None)
+        self._set_memo: tuple[list[int] | None, Any] = (None, None)
+        """The last list of value references of get_real / set_real (a host repeats the same list every step)
+        and its index: one list comparison instead of a look-up. set_real's only once initialised, for lists
+        without fixed parameters (the others take the checked path every time)."""
+        self._kind_memo: dict[str, list[int]] = {}
+        """Per type (Integer, Boolean, String): the last list of value references found of that type."""
 
     # ---------------------------------------------------------------- declaration
     def _declare(self, name: str, kind: str, causality: str, unit: str | None, description: str) -> Port:
@@ -420,6 +427,10 @@ class PortSlave(ToolBase):
         return plan
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        if vrs == self._set_memo[0] and len(values) == len(vrs):
+            # the host's list of the last call again (it sets the same inputs every step): no look-up
+            self.real_values[self._set_memo[1]] = values
+            return
         plan = self._plans.get(tuple(vrs)) or self._plan(vrs, "setReal")
         if len(values) != len(vrs):
             raise ValueError(f"setReal: {len(vrs)} value references, {len(values)} values")
@@ -427,6 +438,7 @@ class PortSlave(ToolBase):
             self.host_set.update(vrs)
         elif not plan[1]:
             self.real_values[plan[0]] = values
+            self._set_memo = (list(vrs), plan[0])  # initialised, no fixed parameter among them
             return
         slot, real = self._real_slot, self.real_values
         if self.initialized:
@@ -465,7 +477,10 @@ class PortSlave(ToolBase):
     def get_real(self, vrs: list[int]) -> list[float]:
         if not self.stepped and self.failure is None:
             self._before_first_step()
+        if vrs == self._get_memo[0]:
+            return self.real_values[self._get_memo[1]].tolist()
         plan = self._plans.get(tuple(vrs)) or self._plan(vrs, "getReal")
+        self._get_memo = (list(vrs), plan[0])
         return self.real_values[plan[0]].tolist()
 
     def _other(self, kind: str, vrs: list[int]) -> None:
@@ -475,9 +490,12 @@ class PortSlave(ToolBase):
         self._check_kind(kind, vrs)
 
     def _check_kind(self, kind: str, vrs: list[int]) -> None:
+        if vrs == self._kind_memo.get(kind):
+            return  # the list checked last time (a host reads the same list every step)
         for vr in vrs:
             if vr >= len(self.ports) or self.ports[vr].kind != kind:
                 self._raise_to_host(f"{type(self).__name__}: value reference {vr} is not a {kind} variable", None)
+        self._kind_memo[kind] = list(vrs)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
         self._other("Integer", vrs)

@@ -261,8 +261,9 @@ class MPC(_ports.PortSlave):
 
     # ---------------------------------------------------------------- step
     def _write(self, result: object) -> None:
-        if result is not self._last_result:
-            self._solves += 1
+        if result is self._last_result:
+            return  # the held command (a step between solves): the outputs already show it
+        self._solves += 1
         self._last_result = result
         self._out_omega[:] = result.omega
         r = self.real_values

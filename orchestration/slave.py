@@ -299,12 +299,43 @@ def _c_function(f: Any, restype: Any, hold_gil: bool) -> Any:
     return proto(ctypes.cast(f, c_void_p).value or 0)
 
 
+_CFUNC = ctypes._CFuncPtr  # type: ignore[attr-defined]
+
+
+def _bare(f: Any, hold_gil: bool) -> Any:
+    """The C function ``f`` (status result) without argument types, for the per-step calls.
+
+    ctypes converts every argument through its ``argtypes`` entry at each call (``from_param``,
+    ~0.1 us each); called with arguments that are already ctypes objects (:func:`_typed`) or
+    Python floats (passed as C doubles), a prototype without ``argtypes`` skips that work.
+    """
+    if not isinstance(f, _CFUNC):
+        return f  # a Python stand-in (tests wrap the C functions): called as it is
+    proto = (ctypes.PYFUNCTYPE if hold_gil else ctypes.CFUNCTYPE)(ctypes.c_int)
+    return proto(ctypes.cast(f, c_void_p).value or 0)
+
+
+def _typed(f: Any, args: Sequence[Any], first: int = 0) -> tuple:
+    """``args`` (of positions ``first``, ``first + 1``, ... of ``f``) as ctypes objects of ``f``'s argument
+    types, for :func:`_bare`: values that are not ctypes objects yet are converted once, here."""
+    if not isinstance(f, _CFUNC):
+        return tuple(args)
+    ctype_base = (ctypes._SimpleCData, ctypes._Pointer, ctypes.Array)
+    out = []
+    for i, a in enumerate(args, first):
+        if isinstance(a, ctype_base) or type(a).__name__ == "CArgObject":  # CArgObject: byref(...)
+            out.append(a)
+        else:
+            out.append(f.argtypes[i](a))
+    return tuple(out)
+
+
 # --------------------------------------------------------------------------- batched values
 
 class _Group:
     """Variables of one FMI type moved by one batched call, and where they sit in a buffer."""
 
-    __slots__ = ("args", "array", "boolean", "buf", "call", "direct", "f", "n", "pos", "view", "vr")
+    __slots__ = ("args", "array", "boolean", "buf", "call", "checked", "direct", "f", "n", "pos", "view", "vr")
     array: Any
 
     def __init__(self, ctype: Any, vrs: list[int], pos: list[int], call: str, f: Any, buf: np.ndarray) -> None:
@@ -314,7 +345,7 @@ class _Group:
         self.vr = (c_uint * self.n)(*vrs)
         self.pos = np.asarray(pos, dtype=np.intp)
         self.call = call
-        self.f = f
+        self.checked = self.f = f  # f: the prototype with argument types; bind_instance makes the bare one
         self.boolean = ctype in (c_char, c_bool)
         self.direct = ctype is c_double and bool(np.all(np.diff(self.pos) == 1))
         if self.direct:
@@ -327,9 +358,16 @@ class _Group:
             self.view = np.frombuffer(self.array, dtype=dtype)
         self.args: tuple = ()
 
-    def bind_instance(self, c: Any, sized: bool) -> None:
-        """The call's arguments once the instance pointer ``c`` is known."""
-        self.args = (c, self.vr, self.n, self.array, self.n) if sized else (c, self.vr, self.n, self.array)
+    def where(self) -> slice | np.ndarray:
+        """The group's slots in the buffer: a slice when consecutive (a faster numpy copy), else the index array."""
+        p = self.pos
+        return slice(int(p[0]), int(p[-1]) + 1) if len(p) and bool(np.all(np.diff(p) == 1)) else p
+
+    def bind_instance(self, c: Any, sized: bool, hold_gil: bool) -> None:
+        """The call and its arguments once the instance pointer ``c`` is known (typed once, see :func:`_bare`)."""
+        args = (c, self.vr, self.n, self.array, self.n) if sized else (c, self.vr, self.n, self.array)
+        self.f = _bare(self.checked, hold_gil)
+        self.args = _typed(self.checked, args)
 
 
 class FMUSlave:
@@ -387,10 +425,13 @@ class FMUSlave:
         self._step_flags = (c_bool(), c_bool(), c_bool(), c_double())
         self._step_flags_refs = tuple(byref(x) for x in self._step_flags)
         self._step_args: tuple = ()
+        self._step_c: Any = None
         self._get_plan: tuple = ()
         self._get_direct: Any = None
         self._get_args: tuple = ()
         self._set_plan: tuple = ()
+        self._set_direct: Any = None
+        self._set_args: tuple = ()
         table = CALL_TABLES.get(interface.fmi_version[:1])
         if table is None:
             raise FMUCallError(component=name, call="load", time=None, status=None,
@@ -587,13 +628,16 @@ class FMUSlave:
 
     def _bind_instance(self) -> None:
         for g in self._reads + self._writes:
-            g.bind_instance(self._c, self.api.sized)
+            g.bind_instance(self._c, self.api.sized, self.hold_gil)
         # what get() and set() iterate over, as plain tuples (no attribute look-up per step)
-        self._get_plan = tuple((g.f, g.args, g.view, g.buf, g.pos, g) for g in self._reads)
+        self._get_plan = tuple((g.f, g.args, g.view, g.buf, g.where(), g) for g in self._reads)
         one = len(self._reads) == 1 and self._reads[0].direct
         self._get_direct, self._get_args = (self._reads[0].f, self._reads[0].args) if one else (None, ())
-        self._set_plan = tuple((g.f, g.args, g.view, g.buf, g.pos, g.boolean, g) for g in self._writes)
-        self._step_args = self.api.do_step_tail(self)
+        self._set_plan = tuple((g.f, g.args, g.view, g.buf, g.where(), g.boolean, g) for g in self._writes)
+        one = len(self._writes) == 1 and self._writes[0].direct
+        self._set_direct, self._set_args = (self._writes[0].f, self._writes[0].args) if one else (None, ())
+        self._step_args = _typed(self._do_step, self.api.do_step_tail(self), 3)
+        self._step_c = _typed(self._do_step, (self._c,))[0]
 
     def get(self) -> None:
         """Read every bound variable into ``out`` (one call per type)."""
@@ -631,6 +675,12 @@ class FMUSlave:
     def set(self) -> None:
         """Write ``inp`` to every bound input (one call per type)."""
         try:
+            if self._set_direct is not None:
+                # the common case, one contiguous Float64/Real group written from the buffer in place
+                st = self._set_direct(*self._set_args)
+                if st:
+                    self._check(st, self._writes[0].call)
+                return
             for f, args, view, buf, pos, boolean, g in self._set_plan:
                 if view is not None:
                     view[:] = buf[pos] != 0 if boolean else buf[pos]
@@ -651,7 +701,7 @@ class FMUSlave:
         or pending.
         """
         try:
-            st = self._do_step(self._c, t, h, *self._step_args)
+            st = self._do_step(self._step_c, t, h, *self._step_args)
         except Exception as exc:
             raise self._fail(self.api.do_step, exc, time=t) from exc
         if st or (self._v3 and self._step_flags[1]):
