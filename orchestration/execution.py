@@ -224,6 +224,11 @@ class Execution:
         system = self.system
         if out is None:  # every row is kept in memory: refuse a run that cannot fit, before loading anything
             check_memory(system.n_steps, len(system.recorded), file=system.scenario.file)
+        elif self.figures is not None and self.plots and system.plots:  # built by the plotting process meanwhile
+            from .plots import figure_jobs
+
+            units = {r.name: r.variable.unit or "" for r in system.recorded}  # the recorder's units
+            self.figures.prepare(figure_jobs(system.plots, out, None, None, units))
         for name, inst in system.instances.items():
             try:
                 self.slaves[name] = self.factory(name, inst, system.scenario.components[name].fmu)

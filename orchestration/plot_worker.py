@@ -1,12 +1,15 @@
 """A run's figures drawn in a process of their own, off the run's critical path (issue 13).
 
 ``uuv-cosim run`` (without ``--no-plots``) forks a :class:`PlotWorker` before it loads any FMU.
-While the FMUs are loaded and stepped on one core, the worker imports matplotlib (~0.27 s) and
-draws a small warm-up figure (fonts, text layout, the PNG encoder) on the other. When the run ends,
-:meth:`PlotWorker.submit` sends it the figures as :class:`~orchestration.plots.FigureJob` values
-(the arrays they draw, pickled through a pipe: ~1 MB for S1) and the worker draws them with
-:func:`orchestration.plots.render`, the same code as in the run's process, while the command writes
-its CSV, metrics, manifest and ``report.html``; :meth:`PlotWorker.wait` then collects the outcome.
+While the FMUs are loaded and stepped on one core, the worker imports matplotlib (~0.27 s) on the
+other and builds the figures that :meth:`PlotWorker.prepare` announced before the run
+(:class:`~orchestration.plots.PanelsFigure`: axes, titles, legends, empty lines), drawing each
+once with stand-in data (fonts, text layouts and the PNG encoder loaded). When the run ends,
+:meth:`PlotWorker.submit` sends the figures as :class:`~orchestration.plots.FigureJob` values (the
+arrays they draw, pickled through a pipe: ~1 MB for S1); the worker fills the prepared figures
+with them and saves them (any other figure is drawn with :func:`orchestration.plots.render`), the
+same code and the same PNG bytes as in the run's process, while the command writes its CSV,
+metrics, manifest and ``report.html``; :meth:`PlotWorker.wait` then collects the outcome.
 
 The worker is a fork of the command: it dies with it (``PR_SET_PDEATHSIG``), ignores SIGINT and
 the guard's forwarded SIGINT (the run decides what to write on an interrupt), leaves with
@@ -22,6 +25,7 @@ import contextlib
 import os
 import pickle
 import signal
+import struct
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -30,6 +34,7 @@ from typing import Any
 __all__ = ["PlotWorker", "start", "started"]
 
 _CHUNK = 1 << 20
+_LENGTH = struct.Struct("<Q")
 
 
 def _read_all(fd: int) -> bytes:
@@ -45,6 +50,21 @@ def _read_all(fd: int) -> bytes:
         parts.append(block)
 
 
+def _read_exact(fd: int, n: int) -> bytes | None:
+    """``n`` bytes of ``fd``, or None at its end of file."""
+    parts, left = [], n
+    while left:
+        try:
+            block = os.read(fd, min(left, _CHUNK))
+        except InterruptedError:
+            continue
+        if not block:
+            return None
+        parts.append(block)
+        left -= len(block)
+    return b"".join(parts)
+
+
 def _write_all(fd: int, data: bytes) -> None:
     view = memoryview(data)
     while view:
@@ -54,25 +74,64 @@ def _write_all(fd: int, data: bytes) -> None:
             continue
 
 
-def _warm_up() -> None:
-    """Import matplotlib and draw a small figure (fonts, text layout, the PNG encoder loaded)."""
-    import io
+def _send(fd: int, message: Any) -> None:
+    """One message: its length (8 bytes, little-endian), then its pickle."""
+    data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+    _write_all(fd, _LENGTH.pack(len(data)) + data)
 
-    import numpy as np
+
+def _receive(fd: int) -> Any | None:
+    """The next message of :func:`_send`, or None at the end of file."""
+    head = _read_exact(fd, _LENGTH.size)
+    data = _read_exact(fd, _LENGTH.unpack(head)[0]) if head is not None else None
+    return pickle.loads(data) if data is not None else None
+
+
+def _warm_up() -> None:
+    """Import matplotlib's figure and Agg canvas, and the project's plotting code."""
+    from matplotlib import figure  # noqa: F401
+    from matplotlib.backends import backend_agg  # noqa: F401
 
     from . import metrics, plots  # noqa: F401  (imported now, used by the jobs)
 
-    fig = plots._figure(2, 1.5)
-    axes = fig.subplots(2, 1, sharex=True, squeeze=False)
-    for ax in axes[:, 0]:
-        ax.plot(np.arange(3.0), np.arange(3.0), label="warm-up [m]", lw=1.2)
-        ax.set_ylabel("m")
-        ax.set_title("warm-up", fontsize=10)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="x-small", ncol=2)
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle("warm-up")
-    fig.savefig(io.BytesIO(), format="png", pil_kwargs=plots._PNG)
+
+def _prepare(jobs: Sequence[Any]) -> dict[str, tuple[Any, Any]]:
+    """The announced panel figures, built and drawn once with stand-in data: path -> (units, PanelsFigure).
+
+    A figure that cannot be prepared is left out (drawn from scratch when its data arrive)."""
+    import io
+    import warnings
+
+    import numpy as np
+
+    from .plots import _PNG, PanelsFigure, _used_signals
+
+    prepared = {}
+    for job in jobs:
+        if job.kind != "panels":
+            continue
+        try:
+            figure = PanelsFigure(**job.options)
+            t = np.linspace(0.0, 1.0, 3)
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore")
+                figure.fill(t, {n: t for n in _used_signals(job.options["panels"])})
+                figure.fig.savefig(io.BytesIO(), format="png", pil_kwargs=_PNG)
+            prepared[str(job.path)] = (job.options.get("units"), figure)
+        except Exception:  # drawn from scratch later, its error reported then
+            continue
+    return prepared
+
+
+def _draw(job: Any, prepared: dict[str, tuple[Any, Any]]) -> str:
+    """Draw a job: in its prepared figure when the units of its labels are the ones prepared, else afresh."""
+    from .plots import render
+
+    units, figure = prepared.pop(str(job.path), (None, None))
+    if figure is None or units != job.options.get("units"):
+        return str(render(job))
+    figure.fill(job.time, job.signals)
+    return str(figure.save(job.path))
 
 
 def _one_line(exc: BaseException) -> str:
@@ -81,7 +140,8 @@ def _one_line(exc: BaseException) -> str:
 
 
 def _serve(jobs_fd: int, reply_fd: int) -> None:
-    """The worker: warm up, read the jobs, draw them, reply ``("ok", files)`` or ``("error", line)``."""
+    """The worker: import, prepare the announced figures, draw the submitted ones, reply
+    ``("ok", None, files)`` or ``("error", line, files written)``."""
     from .signals import FORWARDED_SIGINT
 
     for s in (signal.SIGINT, FORWARDED_SIGINT):
@@ -95,24 +155,25 @@ def _serve(jobs_fd: int, reply_fd: int) -> None:
         _warm_up()
     except Exception as exc:  # reported with the first figure (e.g. matplotlib missing)
         early = f"cannot import or use matplotlib: {_one_line(exc)}"
-    data = _read_all(jobs_fd)
-    if not data:  # the command needs no figure (or ended)
+    prepared: dict[str, tuple[Any, Any]] = {}
+    while (message := _receive(jobs_fd)) is not None:
+        kind, jobs = message
+        if kind == "prepare":
+            prepared = _prepare(jobs) if early is None else {}
+            continue
+        done: list[str] = []
+        reply: tuple[str, str | None] = ("ok", None)
+        for job in jobs:
+            if early is not None:
+                reply = ("error", f"{job.path}: {early}")
+                break
+            try:
+                done.append(_draw(job, prepared))
+            except Exception as exc:
+                reply = ("error", f"{job.path}: cannot draw the figure: {_one_line(exc)}")
+                break
+        _write_all(reply_fd, pickle.dumps((*reply, done)))
         return
-    jobs = pickle.loads(data)
-    done: list[str] = []
-    reply: tuple[str, Any] = ("ok", done)
-    for job in jobs:
-        if early is not None:
-            reply = ("error", f"{job.path}: {early}")
-            break
-        try:
-            from .plots import render
-
-            done.append(str(render(job)))
-        except Exception as exc:
-            reply = ("error", f"{job.path}: cannot draw the figure: {_one_line(exc)}")
-            break
-    _write_all(reply_fd, pickle.dumps((*reply, done)))
 
 
 class PlotWorker:
@@ -125,6 +186,14 @@ class PlotWorker:
         self.submitted: list[Path] = []
         self._status: int | None = None
 
+    def prepare(self, jobs: Sequence[Any]) -> None:
+        """Announce the figures of the run before it starts (:func:`orchestration.plots.figure_jobs` without
+        data): the worker builds them while the run goes on."""
+        if self._jobs_fd is None:
+            raise RuntimeError("PlotWorker.prepare: figures already submitted or worker closed")
+        with contextlib.suppress(BrokenPipeError):  # a dead worker: wait() says so
+            _send(self._jobs_fd, ("prepare", list(jobs)))
+
     def submit(self, jobs: Sequence[Any]) -> list[Path]:
         """Send the figures to draw (:class:`~orchestration.plots.FigureJob`); returns their files.
 
@@ -136,7 +205,7 @@ class PlotWorker:
             raise RuntimeError("PlotWorker.submit: figures already submitted or worker closed")
         try:
             with contextlib.suppress(BrokenPipeError):  # a dead worker: wait() says so
-                _write_all(fd, pickle.dumps(list(jobs), protocol=pickle.HIGHEST_PROTOCOL))
+                _send(fd, ("draw", list(jobs)))
         finally:
             os.close(fd)
         return list(self.submitted)

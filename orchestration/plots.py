@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FigureJob", "figure_jobs", "overlay_metric_figures", "plot_panels", "plot_signals", "render",
-           "sweep_summary_figure"]
+__all__ = ["FigureJob", "PanelsFigure", "figure_jobs", "overlay_metric_figures", "plot_panels", "plot_signals",
+           "render", "sweep_summary_figure"]
 
 
 # PNG zlib level: 1 writes a figure of four 4000-point panels in a third of the CPU of PIL's default 6,
@@ -118,6 +118,60 @@ def plot_signals(path: str | Path, time: np.ndarray, signals: Mapping[str, np.nd
     return path
 
 
+class PanelsFigure:
+    """A column of axes sharing the time axis, built before its data: :func:`plot_panels` in three steps.
+
+    ``PanelsFigure(panels, ...)`` creates the figure, its axes, titles, labels, legends and (empty) lines;
+    :meth:`fill` gives the lines their data (the axes' limits follow); :meth:`save` draws and writes the PNG.
+    The plotting process (:mod:`orchestration.plot_worker`) builds it while the run goes on and draws it
+    once with stand-in data (fonts and text layouts cached), so that only :meth:`fill` and :meth:`save`
+    remain when the run ends; the file is the same, byte for byte, as :func:`plot_panels` writes.
+
+    Parameters: those of :func:`plot_panels` without ``path``, ``time`` and ``signals``.
+    """
+
+    def __init__(self, panels: Sequence[Sequence[Any]], *, units: Mapping[str, str] | None = None, title: str = "",
+                 panel_specs: Sequence[Any] = ()) -> None:
+        self.fig = fig = _figure(8, 2.6 * len(panels) + 0.6)
+        self.axes = axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+        self.lines: list[tuple[Any, str | None, Any]] = []  # (Line2D, signal name or None, expression or None)
+        for j, (ax, items) in enumerate(zip(axes, panels, strict=True)):
+            for label, name, expr in items:
+                unit = (units or {}).get(name, "") if name is not None else ""
+                (line,) = ax.plot([], [], label=f"{label} [{unit}]" if unit else label, lw=1.2)
+                self.lines.append((line, name, expr))
+            spec = panel_specs[j] if j < len(panel_specs) else None
+            if spec is not None and spec.ylabel:
+                ax.set_ylabel(spec.ylabel)
+            if spec is not None and spec.title:
+                ax.set_title(spec.title, fontsize=10)
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="best", fontsize="x-small", ncol=2)
+        axes[-1].set_xlabel("time [s]")
+        if title:
+            fig.suptitle(title)
+        _fixed_layout(fig, len(panels), title=bool(title))
+
+    def fill(self, time: np.ndarray, signals: Mapping[str, np.ndarray]) -> None:
+        """Give every line its samples (``time``, s; expressions evaluated on ``signals``), limits to the data."""
+        from .metrics import evaluate
+
+        for line, name, expr in self.lines:
+            y = signals[name] if name is not None else evaluate(expr, signals, time)
+            y = np.broadcast_to(np.asarray(y, dtype=float), np.shape(time))
+            line.set_data(*_pixel_decimate(time, y, _AXIS_PX))
+        for ax in self.axes:
+            ax.relim()
+            ax.autoscale_view()
+
+    def save(self, path: str | Path) -> Path:
+        """Draw the figure and write it as a PNG; returns the file."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        _save(self.fig, path)
+        return path
+
+
 def plot_panels(path: str | Path, time: np.ndarray, signals: Mapping[str, np.ndarray], panels: Sequence[Sequence[Any]],
                 *, units: Mapping[str, str] | None = None, title: str = "",
                 panel_specs: Sequence[Any] = ()) -> Path:
@@ -130,31 +184,9 @@ def plot_panels(path: str | Path, time: np.ndarray, signals: Mapping[str, np.nda
     panel_specs : sequence of PanelSpec, optional
         Titles and y labels of the panels.
     """
-    from .metrics import evaluate
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig = _figure(8, 2.6 * len(panels) + 0.6)
-    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)
-    for j, (ax, items) in enumerate(zip(axes[:, 0], panels, strict=True)):
-        for label, name, expr in items:
-            y = signals[name] if name is not None else evaluate(expr, signals, time)
-            y = np.broadcast_to(np.asarray(y, dtype=float), np.shape(time))
-            unit = (units or {}).get(name, "") if name is not None else ""
-            ax.plot(*_pixel_decimate(time, y, _AXIS_PX), label=f"{label} [{unit}]" if unit else label, lw=1.2)
-        spec = panel_specs[j] if j < len(panel_specs) else None
-        if spec is not None and spec.ylabel:
-            ax.set_ylabel(spec.ylabel)
-        if spec is not None and spec.title:
-            ax.set_title(spec.title, fontsize=10)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="x-small", ncol=2)
-    axes[-1, 0].set_xlabel("time [s]")
-    if title:
-        fig.suptitle(title)
-    _fixed_layout(fig, len(panels), title=bool(title))
-    _save(fig, path)
-    return path
+    figure = PanelsFigure(panels, units=units, title=title, panel_specs=panel_specs)
+    figure.fill(time, signals)
+    return figure.save(path)
 
 
 @dataclass
@@ -191,8 +223,8 @@ def _used_signals(panels: Sequence[Sequence[Any]]) -> list[str]:
     return list(dict.fromkeys(names))
 
 
-def figure_jobs(plots: Sequence[tuple[Any, Sequence[Sequence[Any]]]], out: Path, time: np.ndarray,
-                signals: Mapping[str, np.ndarray], units: Mapping[str, str]) -> list[FigureJob]:
+def figure_jobs(plots: Sequence[tuple[Any, Sequence[Sequence[Any]]]], out: Path, time: np.ndarray | None,
+                signals: Mapping[str, np.ndarray] | None, units: Mapping[str, str]) -> list[FigureJob]:
     """The figures of a run's ``[[plots]]`` (:attr:`orchestration.system.System.plots`) as jobs for :func:`render`.
 
     Parameters
@@ -200,17 +232,21 @@ def figure_jobs(plots: Sequence[tuple[Any, Sequence[Sequence[Any]]]], out: Path,
     plots : sequence of (PlotSpec, panels)
     out : pathlib.Path
         The run's output folder (each figure's file is ``out / spec.file``).
-    time : ndarray
+    time : ndarray or None
         Recorded communication points, s.
-    signals, units : mapping
-        The run's numeric signals and their units.
+    signals : mapping or None
+        The run's numeric signals; None (and ``time`` None): the jobs without data, to prepare the figures
+        before the run (:meth:`orchestration.plot_worker.PlotWorker.prepare`).
+    units : mapping
+        The signals' units.
     """
     from .scenario import PanelSpec
 
     jobs = []
+    time = np.empty(0) if time is None else time
     for pl, panels in plots:
         used = _used_signals(panels)
-        data = {n: signals[n] for n in used}
+        data = {n: signals[n] for n in used} if signals is not None else {}
         units_used = {n: units[n] for n in used if n in units}
         items = panels[0] if panels else []
         if not pl.panels and all(name is not None for _, name, _ in items):

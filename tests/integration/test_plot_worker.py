@@ -161,3 +161,25 @@ def test_in_one_process_the_worker_draws_what_the_run_draws_and_is_reaped(s1: Pa
     assert [f.name for f in there.files] == [f.name for f in here.files]
     assert (tmp_path / "there" / "figure3.png").read_bytes() == (tmp_path / "here" / "figure3.png").read_bytes()
     np.testing.assert_array_equal(there.time, here.time)
+
+
+def test_a_prepared_figure_is_the_figure_drawn_afresh_and_other_units_are_drawn_afresh(
+        s1: Path, tmp_path: Path) -> None:
+    from orchestration.plot_worker import _draw, _prepare
+
+    system = build_system(load_scenario(s1), emit_warnings=False)
+    t = np.linspace(0.0, 40.0, 4001)
+    names = {r.name for r in system.recorded}
+    signals = {n: np.sin((1 + k % 7) * 0.1 * t) * (1 + k) for k, n in enumerate(sorted(names))}
+    units = {r.name: r.variable.unit or "" for r in system.recorded}
+    (job,) = figure_jobs(system.plots, tmp_path / "a", t, signals, units)
+    reference = render(job).read_bytes()
+    (announced,) = figure_jobs(system.plots, tmp_path / "a", None, None, units)
+    prepared = _prepare([announced])
+    assert list(prepared) == [str(job.path)]
+    job.path.unlink()
+    assert Path(_draw(job, prepared)).read_bytes() == reference and prepared == {}
+    # prepared with other units (other legend labels): drawn afresh, still the same figure
+    prepared = _prepare(figure_jobs(system.plots, tmp_path / "a", None, None, {n: "furlong" for n in units}))
+    job.path.unlink()
+    assert Path(_draw(job, prepared)).read_bytes() == reference
