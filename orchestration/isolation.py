@@ -259,9 +259,11 @@ class IsolatedSlave:
         self._conn = Channel(parent)
         self._spin = 0.0                    # s the master polls for a reply before it sleeps (placement)
         self._stepped = False
+        self._deferred: tuple[str, float | None, float | None] | None = None  # a reply awaited with the next call
         try:
             load_limit = None if timeout is None else max(timeout, LOAD_TIMEOUT_MIN)
-            self._slow("load", (name, str(fmu), interface, {"logging_on": logging_on}), "load", None, load_limit)
+            self._slow("load", (name, str(fmu), interface, {"logging_on": logging_on}), "load", None, load_limit,
+                       defer=True)
         except BaseException:
             self.close()
             raise
@@ -341,17 +343,38 @@ class IsolatedSlave:
         return exc
 
     def _send(self, data: bytes, call: str, t: float | None, fds: list[int] | None = None) -> None:
+        if self._deferred is not None:
+            self._await_deferred()
         try:
             self._conn.send(data, fds)
         except (OSError, ValueError) as exc:
             raise self._died(call, t) from exc
 
-    def _slow(self, name: str, args: tuple, call: str, t: float | None, limit: float | None = -1.0) -> Any:
+    def _slow(self, name: str, args: tuple, call: str, t: float | None, limit: float | None = -1.0,
+              defer: bool = False) -> Any:
+        """A pickled command and its reply; ``defer``: the reply is awaited by the next call (None returned)."""
         self._check_alive()
         self._finish_pending()
         self._send(bytes([SLOW]) + pickle.dumps((name, *args)), call, t)
-        reply = self._wait(call, t, self.timeout if limit == -1.0 else limit)
+        limit = self.timeout if limit == -1.0 else limit
+        if defer:
+            self._deferred = (call, t, limit)
+            return None
+        reply = self._wait(call, t, limit)
         return pickle.loads(reply) if reply else None
+
+    def _await_deferred(self) -> None:
+        """The reply of a deferred command (load, initialisation): its fault is raised here, named as its call."""
+        assert self._deferred is not None
+        call, t, limit = self._deferred
+        self._deferred = None
+        try:
+            self._wait(call, t, limit)
+        except SimulationFault:
+            raise
+        except Exception as exc:  # as Execution words a factory that cannot load the FMU
+            raise SimulationFault(f"component '{self.name}': cannot load the FMU: {type(exc).__name__}: {exc}",
+                                  component=self.name) from exc
 
     def _finish_pending(self) -> None:
         if self._pending is not None:
@@ -388,11 +411,11 @@ class IsolatedSlave:
         """Instantiate, set up the experiment, apply start values, enter initialisation mode."""
         self.time = start
         self._slow("initialize", (list(start_values), start, stop), f"{self._call3}Instantiate/initialisation",
-                   start)
+                   start, defer=True)
 
     def exit_initialization(self) -> None:
         """Leave initialisation mode."""
-        self._slow("exit_initialization", (), f"{self._call3}ExitInitializationMode", self.time)
+        self._slow("exit_initialization", (), f"{self._call3}ExitInitializationMode", self.time, defer=True)
 
     def set(self) -> None:
         """Write ``inp`` to the inputs: copied to the shared buffer, applied with the next call."""
@@ -485,6 +508,10 @@ class IsolatedSlave:
             if self._dead is None and self._proc.poll() is None:
                 try:
                     conn = self._conn
+                    if self._deferred is not None:
+                        self._deferred = None
+                        if conn.wait(CLOSE_TIMEOUT):
+                            conn.recv()
                     if self._pending is not None:
                         self._pending = None
                         if conn.wait(CLOSE_TIMEOUT):
