@@ -7,6 +7,10 @@
 - ``fmu_unzip_dir(name)``: the FMU extracted once per session.
 - ``scenario_folder``: every ``scenarios/*.toml``, its ``../fmus/build/`` paths pointed at the session's
   FMU build (all files, so that ``extends`` resolves), written once per session; read it, don't write.
+  ``s1_file``: its ``s1_setpoint.toml``. (Another build folder: :func:`helpers.write_scenarios`.)
+- ``pythonfmu_fmu(script, *extra_files)``: a test model (``tests/integration/*_fmus/*.py``) built with
+  ``pythonfmu build``, once per session.
+- ``tmpdir_private``: an empty folder to give a command as its ``TMPDIR``.
 - ``open_fmu(name, instance_name=...)``: a fresh :class:`FmuInstance` (fmpy FMU2Slave on the extracted
   FMU, value references by name, log messages captured), freed at the end of the test;
   ``open_fmu_module`` likewise, freed at the end of the module.
@@ -23,6 +27,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from helpers import write_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -131,10 +136,45 @@ def fmu_paths(fmu_path: Callable[[str], Path]) -> dict[str, Path]:
 @pytest.fixture(scope="session")
 def scenario_folder(fmu_paths: dict[str, Path], fmu_build_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The shipped scenario files, their ``../fmus/build/`` paths pointed at this session's FMU build."""
-    folder = tmp_path_factory.mktemp("scenarios")
-    for src in (ROOT / "scenarios").glob("*.toml"):
-        (folder / src.name).write_text(src.read_text().replace('"../fmus/build/', f'"{fmu_build_dir}/'))
-    return folder
+    return write_scenarios(tmp_path_factory.mktemp("scenarios"), fmu_build_dir)
+
+
+@pytest.fixture(scope="session")
+def s1_file(scenario_folder: Path) -> Path:
+    """``scenarios/s1_setpoint.toml`` on the session's FMU build (in ``scenario_folder``: read it, don't write)."""
+    return scenario_folder / "s1_setpoint.toml"
+
+
+@pytest.fixture(scope="session")
+def pythonfmu_fmu(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]:
+    """Factory ``pythonfmu_fmu(script, *extra_files)``: the FMU that ``pythonfmu build`` makes of a test model.
+
+    Built once per session, each script in a folder of its own (the FMU is named after the script's class).
+    """
+    built: dict[tuple[Path, ...], Path] = {}
+
+    def get(script: Path, *extra: Path) -> Path:
+        key = tuple(p.resolve() for p in (script, *extra))
+        if key not in built:
+            out = tmp_path_factory.mktemp(f"pythonfmu-{script.stem}")
+            result = subprocess.run([str(Path(sys.executable).with_name("pythonfmu")), "build", "-f", str(script),
+                                     *map(str, extra), "-d", str(out)], cwd=out, capture_output=True, text=True,
+                                    check=False)
+            fmus = list(out.glob("*.fmu"))
+            if result.returncode != 0 or len(fmus) != 1:
+                raise RuntimeError(f"pythonfmu build of {script} failed:\n{result.stdout}\n{result.stderr}")
+            built[key] = fmus[0]
+        return built[key]
+
+    return get
+
+
+@pytest.fixture
+def tmpdir_private(tmp_path: Path) -> Path:
+    """An empty folder for a command's ``TMPDIR`` (the test checks that the command leaves it empty)."""
+    d = tmp_path / "tmp"
+    d.mkdir()
+    return d
 
 
 @pytest.fixture(scope="session")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_cli
 
 pytestmark = pytest.mark.integration
 
@@ -25,18 +26,10 @@ exit_process(status)
 """
 
 
-@pytest.fixture(scope="module")
-def s1(fmu_build_dir: Path, fmu_paths: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """S1 on the session's FMU build (``fmu_paths`` builds every FMU first, whatever ran before)."""
-    path = tmp_path_factory.mktemp("s1") / "s1.toml"
-    path.write_text((ROOT / "scenarios" / "s1_setpoint.toml").read_text()
-                    .replace('"../fmus/build/', f'"{fmu_build_dir}/'))
-    return path
-
-
-def test_parquet_next_to_csv_and_no_plots(s1: Path, tmp_path: Path) -> None:
+def test_parquet_next_to_csv_and_no_plots(s1_file: Path, tmp_path: Path) -> None:
+    """S1 on the session's FMU build (conftest's ``s1_file``: every FMU built first, whatever ran before)."""
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-c", PROBE, "run", str(s1), "--stop", "2", "--out", str(out),
+    proc = subprocess.run([sys.executable, "-c", PROBE, "run", str(s1_file), "--stop", "2", "--out", str(out),
                            "--no-progress", "--no-plots", "--format", "csv,parquet"],
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -58,9 +51,8 @@ def test_parquet_next_to_csv_and_no_plots(s1: Path, tmp_path: Path) -> None:
     assert json.loads(table.schema.metadata[b"units"]) == units and units["plant.x"] == "m"
 
 
-def test_unknown_format_is_one_line_and_status_2(s1: Path, tmp_path: Path) -> None:
-    proc = subprocess.run([sys.executable, "-m", "orchestration.cli", "run", str(s1), "--out", str(tmp_path / "o"),
-                           "--format", "csv,hdf5"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+def test_unknown_format_is_one_line_and_status_2(s1_file: Path, tmp_path: Path) -> None:
+    proc = run_cli(["run", str(s1_file), "--out", str(tmp_path / "o"), "--format", "csv,hdf5"], cwd=ROOT, timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
         "error: variable '--format': unknown result format(s) 'hdf5'; valid: csv, parquet"]

@@ -8,12 +8,10 @@ FMU to another: both must be gone, also when the command fails after the extract
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from helpers import run_cli
 
 pytestmark = pytest.mark.integration
 
@@ -35,12 +33,6 @@ signals = ["reference.pos[1:4]"]
 """
 
 
-def _cli(args: list[str], tmpdir: Path, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "TMPDIR": str(tmpdir)}
-    return subprocess.run([sys.executable, "-m", "orchestration.cli", *args], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=300, check=False)
-
-
 @pytest.fixture(scope="module")
 def files(fmu_path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("cli-tmp")
@@ -49,7 +41,7 @@ def files(fmu_path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]
     ssp = folder / "ref.ssp"
     tmp = folder / "tmp-export"
     tmp.mkdir()
-    done = _cli(["export-ssp", str(toml), "--out", str(ssp)], tmp, folder)
+    done = run_cli(["export-ssp", str(toml), "--out", str(ssp)], tmp, cwd=folder)
     assert done.returncode == 0, done.stderr
     assert not list(tmp.iterdir())
     return {"toml": toml, "ssp": ssp, "fmu": fmu_path("Reference"), "folder": folder}
@@ -80,7 +72,7 @@ def test_no_temporary_folder_is_left(files: dict[str, Path], tmp_path: Path, nam
     tmpdir = tmp_path / "tmp"
     tmpdir.mkdir()
     values = {k: str(v) for k, v in files.items()} | {"out": str(tmp_path / "out"), "osp": str(OSP)}
-    done = _cli([a.format(**values) for a in args], tmpdir, tmp_path)
+    done = run_cli([a.format(**values) for a in args], tmpdir, cwd=tmp_path)
     assert done.returncode == status, (done.stdout, done.stderr)
     if status == 2:
         assert done.stderr.startswith("error: ") and "Traceback" not in done.stderr

@@ -10,13 +10,12 @@ each, to keep the test short). One of the nine goes through ``uuv-cosim run --re
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_cli
 
 from orchestration import load_scenario, run
 
@@ -28,15 +27,10 @@ STOP = 2.0
 
 
 @pytest.fixture(scope="module")
-def contract_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    out = tmp_path_factory.mktemp("contract_fmus")
-    exe = Path(sys.executable).with_name("pythonfmu")
-    paths = {}
-    for comp, script in SOURCES.items():
-        subprocess.run([str(exe), "build", "-f", str(HERE / "contract_fmus" / script), "-d", str(out)], check=True,
-                       capture_output=True, cwd=out)
-        paths[comp] = out / ("Contract" + comp.capitalize() + ".fmu")
-        assert paths[comp].is_file()
+def contract_fmus(pythonfmu_fmu) -> dict[str, Path]:
+    paths = {comp: pythonfmu_fmu(HERE / "contract_fmus" / script) for comp, script in SOURCES.items()}
+    for comp, path in paths.items():
+        assert path.name == "Contract" + comp.capitalize() + ".fmu"
     return paths
 
 
@@ -64,9 +58,7 @@ def test_a_contract_only_fmu_replaces_ours(contract_fmus, scenario_folder: Path,
 
 
 def test_the_command_line_replace(contract_fmus, scenario_folder: Path, tmp_path: Path) -> None:
-    done = subprocess.run([sys.executable, "-m", "orchestration.cli", "run", str(scenario_folder / "s1_setpoint.toml"),
-                           "--replace", f"plant={contract_fmus['plant']}", "--stop", repr(STOP), "--out",
-                           str(tmp_path / "out"), "--no-progress"], capture_output=True, text=True, timeout=600,
-                          cwd=tmp_path, check=False)
+    done = run_cli(["run", str(scenario_folder / "s1_setpoint.toml"), "--replace", f"plant={contract_fmus['plant']}",
+                    "--stop", repr(STOP), "--out", str(tmp_path / "out"), "--no-progress"], cwd=tmp_path, timeout=600)
     assert done.returncode == 0, done.stderr
     assert "s1_setpoint: ok" in done.stdout and "left out because the substitute of plant" in done.stderr

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import SCENARIOS, write_scenarios
 
 from components.disturbance import ChannelSpec, DisturbanceGenerator
 from components.integrators import PlantSimulator
@@ -90,12 +91,8 @@ def _s1(build_dir: Path, folder: Path):
     """S1 as written, with its ``../fmus/build/`` FMU paths pointed at ``build_dir`` (a copy in ``folder``)."""
     from orchestration import load_scenario, run
 
-    folder.mkdir()
-    source = ROOT / "scenarios" / "s1_setpoint.toml"
-    text = source.read_text()
-    assert text.count('"../fmus/build/') >= len(S1_COMPONENTS)  # and variants' replacements (PID)
-    (folder / source.name).write_text(text.replace('"../fmus/build/', f'"{build_dir}/'))
-    scenario = load_scenario(folder / source.name)
+    assert (SCENARIOS / "s1_setpoint.toml").read_text().count('"../fmus/build/') >= len(S1_COMPONENTS)  # and PID
+    scenario = load_scenario(write_scenarios(folder, build_dir, "s1_setpoint.toml") / "s1_setpoint.toml")
     return scenario, run(scenario)
 
 

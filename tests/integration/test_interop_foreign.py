@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_cli
 
 pytestmark = [pytest.mark.integration, pytest.mark.system_packages("libatomic1", "libtbb12")]
 
@@ -57,9 +58,8 @@ def _read(path: Path) -> dict[str, np.ndarray]:
 def runs(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory):
     config, reference, h, stop, tol = CASES[request.param]
     out = tmp_path_factory.mktemp(request.param)
-    ours = subprocess.run([sys.executable, "-m", "orchestration.cli", "run", str(config), "--stop", repr(stop),
-                           "--out", str(out / "ours"), "--no-progress"], capture_output=True, text=True,
-                          cwd=out, timeout=600, check=False)
+    ours = run_cli(["run", str(config), "--stop", repr(stop), "--out", str(out / "ours"), "--no-progress"], cwd=out,
+                   timeout=600)
     assert ours.returncode == 0, ours.stderr
     mine = _read(out / "ours" / "signals.csv")
     names = [n for n in mine if n != "time"]

@@ -7,8 +7,6 @@ FMI 2.0 pythonfmu FMUs in one system.
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import c_fmus
@@ -31,17 +29,12 @@ def build_c_fmu(version: str, identifier: str, out: Path) -> Path:
 
 
 @pytest.fixture(scope="session")
-def fmi_fmus(tmp_path_factory) -> dict[str, Path]:
+def fmi_fmus(tmp_path_factory, pythonfmu_fmu) -> dict[str, Path]:
     out = tmp_path_factory.getbasetemp() / "orch_fmus"
     out.mkdir(exist_ok=True)
     paths = {"CGain3": build_c_fmu("3", "CGain3", out), "CGain1": build_c_fmu("1", "CGain1", out)}
     for model, script in (("OrchSource", "orch_source.py"), ("OrchGain", "orch_gain.py")):
-        target = out / f"{model}.fmu"
-        if not target.exists():
-            exe = Path(sys.executable).with_name("pythonfmu")
-            subprocess.run([str(exe), "build", "-f", str(HERE / script), "-d", str(out)], check=True,
-                           capture_output=True, cwd=out)
-        paths[model] = target
+        paths[model] = pythonfmu_fmu(HERE / script)
     return paths
 
 

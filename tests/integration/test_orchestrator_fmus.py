@@ -10,8 +10,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -30,19 +28,9 @@ MODELS = {"OrchGain": "orch_gain.py", "OrchIntegrator": "orch_integrator.py", "O
 
 
 @pytest.fixture(scope="session")
-def orch_fmus(tmp_path_factory) -> dict[str, Path]:
-    """Build the test FMUs once per session (``pythonfmu build``) and return name -> path."""
-    out = tmp_path_factory.getbasetemp() / "orch_fmus"
-    out.mkdir(exist_ok=True)
-    paths = {}
-    for model, script in MODELS.items():
-        target = out / f"{model}.fmu"
-        if not target.exists():
-            exe = Path(sys.executable).with_name("pythonfmu")
-            subprocess.run([str(exe), "build", "-f", str(SOURCES / script), "-d", str(out)], check=True,
-                           capture_output=True, cwd=out)
-        paths[model] = target
-    return paths
+def orch_fmus(pythonfmu_fmu) -> dict[str, Path]:
+    """The test FMUs, built once per session (conftest's ``pythonfmu_fmu``): name -> path."""
+    return {model: pythonfmu_fmu(SOURCES / script) for model, script in MODELS.items()}
 
 
 def write_scenario(path: Path, fmus: dict[str, Path], body: str, *, stop=1.0, step=0.1, algorithm="gauss-seidel",

@@ -19,13 +19,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
 from xml.etree import ElementTree
 
 import pytest
+from helpers import error_lines, run_cli
 
 from components import params
 from components.errors import ParameterError
@@ -34,15 +34,6 @@ pytestmark = pytest.mark.integration
 
 ROOT = Path(__file__).resolve().parents[2]
 VEHICLE_FMUS = ("UUVPlant", "Observer", "MPC", "PID")
-
-
-@pytest.fixture(scope="module")
-def s1_file(fmu_paths: dict[str, Path], fmu_build_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """scenarios/s1_setpoint.toml with its FMU paths pointed at the session's build."""
-    path = tmp_path_factory.mktemp("s1") / "s1_setpoint.toml"
-    text = (ROOT / "scenarios" / "s1_setpoint.toml").read_text()
-    path.write_text(text.replace('"../fmus/build/', f'"{fmu_build_dir}/'))
-    return path
 
 
 def _declared_min(fmu: Path, fmi3: bool = False) -> dict[str, str | None]:
@@ -94,24 +85,6 @@ def test_each_declared_minimum_is_what_the_component_enforces(field: str, low: f
         assert getattr(params.VehicleParams(**{field: low}), field) == low
 
 
-def _cli(args: list[str], tmp: Path) -> tuple[int, str, str]:
-    env = dict(os.environ, TMPDIR=str(tmp))
-    done = subprocess.run([sys.executable, "-m", "orchestration.cli", *args], env=env, capture_output=True,
-                          text=True, timeout=300, check=False)
-    return done.returncode, done.stdout, done.stderr
-
-
-def _errors(err: str) -> list[str]:
-    return [line for line in err.splitlines() if line.startswith("error:")]
-
-
-@pytest.fixture
-def tmpdir_private(tmp_path: Path) -> Path:
-    d = tmp_path / "tmp"
-    d.mkdir()
-    return d
-
-
 @pytest.mark.parametrize(("assignment", "words"), [
     ("plant.m=-1", "component 'plant', variable 'm': start value -1 is outside the range the FMU declares for it: "
                    "[0, +inf) kg"),
@@ -123,10 +96,10 @@ def tmpdir_private(tmp_path: Path) -> Path:
 def test_a_value_outside_the_declared_range_is_refused_before_any_fmu_is_loaded(
         s1_file: Path, tmp_path: Path, tmpdir_private: Path, assignment: str, words: str) -> None:
     out = tmp_path / "out"
-    status, _, err = _cli(["run", str(s1_file), "--set", assignment, "--out", str(out), "--no-progress"],
-                          tmpdir_private)
+    status, _, err = run_cli(["run", str(s1_file), "--set", assignment, "--out", str(out), "--no-progress"],
+                             tmpdir_private)
     assert status == 2, err
-    assert len(_errors(err)) == 1 and _errors(err)[0].startswith(f"error: {s1_file}, ") and words in err, err
+    assert len(error_lines(err)) == 1 and error_lines(err)[0].startswith(f"error: {s1_file}, ") and words in err, err
     assert "Traceback" not in err
     assert not out.exists() and list(tmpdir_private.iterdir()) == []  # nothing extracted, nothing written
 
@@ -137,8 +110,8 @@ def test_a_value_only_the_fmu_refuses_is_named_in_the_first_line(
         s1_file: Path, tmp_path: Path, tmpdir_private: Path, field: str, isolate: list[str]) -> None:
     # FMI's min is inclusive: min = 0 admits 0, which the plant refuses (m > 0, Jxx > 0) at initialisation
     out = tmp_path / "out"
-    status, _, err = _cli(["run", str(s1_file), "--set", f"plant.{field}=0", "--stop", "0.1", "--out", str(out),
-                           "--no-progress", "--no-plots", *isolate], tmpdir_private)
+    status, _, err = run_cli(["run", str(s1_file), "--set", f"plant.{field}=0", "--stop", "0.1", "--out", str(out),
+                              "--no-progress", "--no-plots", *isolate], tmpdir_private)
     assert status == 1, err
     lines = err[err.index("error: "):].splitlines()
     assert lines[0] == (f"error: component 'plant': UUVPlant: initialisation failed: VehicleParams: parameter "
@@ -166,8 +139,8 @@ def test_the_c_plant_names_the_parameter_in_the_first_line(
     fmu = c_plants[name]
     assert _declared_min(fmu, fmi3=name.endswith("3"))["m"] == "0"  # m = -1 is refused up front; m = 0 is not
     out = tmp_path / "out"
-    status, _, err = _cli(["run", str(s1_file), "--replace", f"plant={fmu}", "--set", "plant.m=0", "--stop", "0.1",
-                           "--out", str(out), "--no-progress", "--no-plots"], tmpdir_private)
+    status, _, err = run_cli(["run", str(s1_file), "--replace", f"plant={fmu}", "--set", "plant.m=0", "--stop", "0.1",
+                              "--out", str(out), "--no-progress", "--no-plots"], tmpdir_private)
     assert status == 1, err
     lines = err[err.index("error: "):].splitlines()
     assert lines[0] == f"error: component 'plant': {name}: initialisation failed: parameter 'm' must be > 0, got 0"

@@ -8,8 +8,6 @@ first step to last), not the pacer's. The slow FMU (``realtime_fmus/rt_slow.py``
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
@@ -19,7 +17,6 @@ import pytest
 from orchestration import load_scenario, run
 from orchestration.realtime import RealTimePacer, RealTimeWarning
 
-ROOT = Path(__file__).resolve().parents[2]
 SOURCES = Path(__file__).parent / "realtime_fmus"
 
 
@@ -84,13 +81,10 @@ def test_factor_must_be_positive_and_finite(factor) -> None:
 
 
 @pytest.mark.slow
-def test_s1_at_factor_10_takes_4_s(fmu_paths, fmu_build_dir, tmp_path) -> None:
-    path = tmp_path / "s1_setpoint.toml"
-    path.write_text((ROOT / "scenarios" / "s1_setpoint.toml").read_text()
-                    .replace('"../fmus/build/', f'"{fmu_build_dir}/'))
+def test_s1_at_factor_10_takes_4_s(s1_file, tmp_path) -> None:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RealTimeWarning)
-        result = run(load_scenario(path), tmp_path / "out", pacer=RealTimePacer(10.0))
+        result = run(load_scenario(s1_file), tmp_path / "out", pacer=RealTimePacer(10.0))
     assert result.ok, result.fault
     rt = result.manifest["real_time"]
     # S1 is 40 s: 4 s at ten times real time, within 5 %, as measured by the execution
@@ -105,12 +99,8 @@ def test_s1_at_factor_10_takes_4_s(fmu_paths, fmu_build_dir, tmp_path) -> None:
 
 
 @pytest.fixture(scope="module")
-def slow_fmu(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("realtime_fmus")
-    exe = Path(sys.executable).with_name("pythonfmu")
-    subprocess.run([str(exe), "build", "-f", str(SOURCES / "rt_slow.py"), "-d", str(out)], check=True,
-                   capture_output=True, cwd=out)
-    return out / "RtSlow.fmu"
+def slow_fmu(pythonfmu_fmu) -> Path:
+    return pythonfmu_fmu(SOURCES / "rt_slow.py")
 
 
 def _slow_scenario(tmp_path: Path, fmu: Path, delay: float) -> Path:

@@ -1,0 +1,92 @@
+"""Plain helpers the test modules share (no fixtures: those are in conftest.py).
+
+- :func:`write_scenarios`: copies of the shipped ``scenarios/*.toml`` with their ``../fmus/build/``
+  FMU paths pointed at a build folder (conftest's ``scenario_folder`` is the session's copy).
+- :func:`run_cli` / :func:`start_cli`: ``uuv-cosim ARGS`` in its own process, as a user runs it,
+  optionally with a private ``TMPDIR`` (to check that nothing is left in it); :func:`error_lines`
+  picks its ``error:`` lines; :func:`processes_with` finds processes still holding that ``TMPDIR``.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, NamedTuple
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+
+
+def write_scenarios(folder: Path, build_dir: Path, pattern: str = "*.toml") -> Path:
+    """Copy ``scenarios/<pattern>`` into ``folder`` (made if needed), FMUs taken from ``build_dir``; return ``folder``.
+
+    Copy every file a scenario ``extends`` too (the default pattern copies them all).
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    sources = sorted(SCENARIOS.glob(pattern))
+    if not sources:
+        raise FileNotFoundError(f"no scenario file {SCENARIOS / pattern}")
+    for src in sources:
+        (folder / src.name).write_text(src.read_text().replace('"../fmus/build/', f'"{build_dir}/'))
+    return folder
+
+
+class CliResult(NamedTuple):
+    """What a finished ``uuv-cosim`` process left: its exit status and its output (text)."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def _command(args: list[str]) -> list[str]:
+    return [sys.executable, "-m", "orchestration.cli", *args]
+
+
+def _env(tmpdir: Path | None, extra: Mapping[str, str] | None) -> dict[str, str]:
+    env = dict(os.environ, **(extra or {}))
+    if tmpdir is not None:
+        env["TMPDIR"] = str(tmpdir)
+    return env
+
+
+def run_cli(args: list[str], tmpdir: Path | None = None, *, cwd: Path | None = None,
+            env: Mapping[str, str] | None = None, timeout: float = 300, **popen: Any) -> CliResult:
+    """``uuv-cosim ARGS`` to its end (killed after ``timeout`` s): ``TMPDIR=tmpdir`` when given, ``env`` added.
+
+    The process is a session of its own (as a shell's job: ``os.killpg(pid, ...)`` reaches all it started,
+    and nothing sent to the test's process group reaches it); ``popen`` overrides (``start_new_session=False``).
+    """
+    done = subprocess.run(_command(args), cwd=cwd, env=_env(tmpdir, env), capture_output=True, text=True,
+                          timeout=timeout, check=False, **{"start_new_session": True, **popen})
+    return CliResult(done.returncode, done.stdout, done.stderr)
+
+
+def start_cli(args: list[str], tmpdir: Path | None = None, *, cwd: Path | None = None,
+              env: Mapping[str, str] | None = None, **popen: Any) -> subprocess.Popen[str]:
+    """``uuv-cosim ARGS`` started (not waited for), stdout and stderr piped, as :func:`run_cli` runs it."""
+    return subprocess.Popen(_command(args), cwd=cwd, env=_env(tmpdir, env), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **{"start_new_session": True, **popen})
+
+
+def error_lines(err: str) -> list[str]:
+    """The lines of a command's stderr that start with ``error:``."""
+    return [line for line in err.splitlines() if line.startswith("error:")]
+
+
+def processes_with(marker: str) -> list[int]:
+    """Pids of live processes (zombies excepted) other than this one whose environment holds ``marker``."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit() and int(entry) != os.getpid():
+            try:
+                env = Path(f"/proc/{entry}/environ").read_bytes()
+                state = Path(f"/proc/{entry}/status").read_text()
+            except OSError:
+                continue
+            if marker.encode() in env and "zombie" not in state.lower():
+                pids.append(int(entry))
+    return pids
