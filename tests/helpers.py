@@ -5,6 +5,7 @@
 - :func:`run_cli` / :func:`start_cli`: ``uuv-cosim ARGS`` in its own process, as a user runs it,
   optionally with a private ``TMPDIR`` (to check that nothing is left in it); :func:`error_lines`
   picks its ``error:`` lines; :func:`processes_with` finds processes still holding that ``TMPDIR``.
+- :func:`set_ports`: set an FMU adapter's ports by name, through its FMI setters (unit tests of ``fmus/``).
 """
 
 from __future__ import annotations
@@ -90,3 +91,12 @@ def processes_with(marker: str) -> list[int]:
             if marker.encode() in env and "zombie" not in state.lower():
                 pids.append(int(entry))
     return pids
+
+
+def set_ports(slave: Any, **values: float | str | bool | int) -> None:
+    """Set the ports of an ``fmus._ports.PortSlave`` by name the way the host does (through the FMI setters)."""
+    for name, value in values.items():
+        port = slave.port[name]
+        setter = {"Real": slave.set_real, "Integer": slave.set_integer,
+                  "Boolean": slave.set_boolean, "String": slave.set_string}[port.kind]
+        setter([port.value_reference], [value])

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import set_ports
 from pythonfmu.enums import Fmi2Status
 
 from components.mpc import Mpc
@@ -25,14 +26,6 @@ OMEGA = [f"omega[{i}]" for i in range(1, 5)]
 XHAT = [f"xhat[{i}]" for i in range(1, 13)]
 DHAT = [f"dhat[{i}]" for i in range(1, 7)]
 CONTROLLER_INPUTS = XHAT + DHAT + [f"ref_{g}[{i}]" for g in ("pos", "vel", "acc") for i in range(1, 5)]
-
-
-def _set(slave: _ports.PortSlave, **values: float | str | bool | int) -> None:
-    for name, value in values.items():
-        port = slave.port[name]
-        setter = {"Real": slave.set_real, "Integer": slave.set_integer,
-                  "Boolean": slave.set_boolean, "String": slave.set_string}[port.kind]
-        setter([port.value_reference], [value])
 
 
 def _set_vector(slave: _ports.PortSlave, names: list[str], values: np.ndarray) -> None:
@@ -143,7 +136,7 @@ def test_mpc_first_command_is_recomputed_from_a_fresh_controller_when_the_inputs
 
 def test_observer_warns_about_process_noise_beyond_its_states() -> None:
     obs = Observer(instance_name="u")
-    _set(obs, channels=4, **{"process_noise[17]": 2.0, "process_noise[16]": 2.0})
+    set_ports(obs, channels=4, **{"process_noise[17]": 2.0, "process_noise[16]": 2.0})
     obs.setup_experiment(0.0)
     obs.exit_initialization_mode()
     assert _warnings(obs) == ["Observer: process_noise[17] set but only the first 16 are used (channels = 4, "
@@ -165,7 +158,7 @@ def test_pid_warns_when_ts_is_not_the_step_and_reproduces_the_component() -> Non
     pid = PID(instance_name="u")
     u0, u1 = _controller_inputs(4), _controller_inputs(5)
     _set_vector(pid, CONTROLLER_INPUTS, u0)
-    _set(pid, Ts=0.02)
+    set_ports(pid, Ts=0.02)
     pid.setup_experiment(0.0)
     pid.exit_initialization_mode()
     _set_vector(pid, CONTROLLER_INPUTS, u1)
@@ -188,14 +181,14 @@ def test_mpc_refuses_a_non_finite_input_like_every_fmu() -> None:
     mpc.setup_experiment(0.0)
     mpc.exit_initialization_mode()
     status = mpc.port["status"].value_reference
-    _set(mpc, **{"xhat[3]": math.nan})
+    set_ports(mpc, **{"xhat[3]": math.nan})
     np.testing.assert_array_equal(_get(mpc, OMEGA), np.full(4, vehicle_params().hover_omega))
     assert mpc.get_integer([status]) == [6]
     _set_vector(mpc, CONTROLLER_INPUTS, u)
     assert mpc.get_integer([status]) == [0]  # read again: the first command of the finite inputs
     assert mpc.do_step(0.0, 0.01)
     before = _get(mpc, OMEGA)
-    _set(mpc, **{"xhat[3]": math.nan})
+    set_ports(mpc, **{"xhat[3]": math.nan})
     assert not mpc.do_step(0.01, 0.01)
     assert any("xhat[3] = nan" in m.msg for m in mpc.log_queue if m.status == Fmi2Status.error)
     np.testing.assert_array_equal(_get(mpc, OMEGA), before)
@@ -218,7 +211,7 @@ def test_mpc_refuses_a_non_finite_input_like_every_fmu() -> None:
 ])
 def test_bad_parameter_names_the_fmu_variable(cls: type, values: dict, text: str) -> None:
     slave = cls(instance_name="u")
-    _set(slave, **values)
+    set_ports(slave, **values)
     slave.setup_experiment(0.0)
     with pytest.raises(_ports.SlaveCallError, match="initialisation failed") as failure:
         slave.exit_initialization_mode()

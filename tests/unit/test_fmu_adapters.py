@@ -13,6 +13,7 @@ from xml.etree.ElementTree import Element
 
 import numpy as np
 import pytest
+from helpers import set_ports
 from pythonfmu.enums import Fmi2Status
 
 import components
@@ -23,15 +24,6 @@ from fmus import _ports, build
 from fmus._ports import SlaveCallError
 from fmus.disturbance import Disturbance
 from fmus.plant import UUVPlant
-
-
-def _set(slave: _ports.PortSlave, **values: float | str | bool | int) -> None:
-    """Set ports by name the way the host does (through the FMI setters)."""
-    for name, value in values.items():
-        port = slave.port[name]
-        setter = {"Real": slave.set_real, "Integer": slave.set_integer,
-                  "Boolean": slave.set_boolean, "String": slave.set_string}[port.kind]
-        setter([port.value_reference], [value])
 
 
 def _get(slave: _ports.PortSlave, names: list[str]) -> np.ndarray:
@@ -58,7 +50,7 @@ def test_plant_steps_like_the_simulator() -> None:
     """Non-default parameters in every group reach the simulator; outputs are the state after each step."""
     plant = UUVPlant(instance_name="unit")
     x0 = np.linspace(-0.3, 0.3, 12)
-    _set(plant, m=1.3, hydro=True, max_step=2e-3, **{f"x0[{i + 1}]": v for i, v in enumerate(x0)},
+    set_ports(plant, m=1.3, hydro=True, max_step=2e-3, **{f"x0[{i + 1}]": v for i, v in enumerate(x0)},
          **{"current[1]": 0.1, "added_mass[3]": 1.2})
     plant.setup_experiment(0.0)
     plant.exit_initialization_mode()
@@ -83,7 +75,7 @@ def test_plant_steps_like_the_simulator() -> None:
 def _yaw_rate_after(parameter_set: str, **explicit: float) -> tuple[float, UUVPlant]:
     """Yaw rate after 0.1 s with rotors 2, 4 faster than 1, 3 (pure yaw moment)."""
     plant = UUVPlant(instance_name="unit")
-    _set(plant, parameter_set=parameter_set, **explicit)
+    set_ports(plant, parameter_set=parameter_set, **explicit)
     plant.exit_initialization_mode()
     plant.set_real([plant.port[n].value_reference for n in INPUTS[:4]], [4.0, 5.0, 4.0, 5.0])
     assert plant.do_step(0.0, 0.1)
@@ -114,7 +106,7 @@ def test_parameter_set_rule() -> None:
 )
 def test_bad_plant_parameter_fails_initialisation_naming_it(name: str, value: float) -> None:
     plant = UUVPlant(instance_name="unit")
-    _set(plant, **{name: value})
+    set_ports(plant, **{name: value})
     with pytest.raises(SlaveCallError):
         plant.exit_initialization_mode()
     errors = _errors(plant)
@@ -128,31 +120,31 @@ def test_bad_plant_parameter_fails_initialisation_naming_it(name: str, value: fl
 
 def test_unknown_parameter_set_suggests_the_nearest() -> None:
     plant = UUVPlant(instance_name="unit")
-    _set(plant, parameter_set="tabel1")
+    set_ports(plant, parameter_set="tabel1")
     with pytest.raises(SlaveCallError, match="did you mean 'table1'"):
         plant.exit_initialization_mode()
 
 
 def test_non_finite_input_refuses_the_step_and_keeps_the_state() -> None:
     plant = UUVPlant(instance_name="unit")
-    _set(plant, **{"x0[3]": -2.0})
+    set_ports(plant, **{"x0[3]": -2.0})
     plant.exit_initialization_mode()
     before = _get(plant, STATE)
-    _set(plant, **{"omega[2]": math.nan})
+    set_ports(plant, **{"omega[2]": math.nan})
     assert not plant.do_step(0.0, 0.01)
     assert any("omega[2] = nan" in e for e in _errors(plant)), _errors(plant)
     np.testing.assert_array_equal(_get(plant, STATE), before)
-    _set(plant, **{"omega[2]": 0.0, "torque[3]": math.inf})
+    set_ports(plant, **{"omega[2]": 0.0, "torque[3]": math.inf})
     assert not plant.do_step(0.0, 0.01)
     assert "torque[3] = inf" in _errors(plant)[-1]
-    _set(plant, **{"torque[3]": 0.0})
+    set_ports(plant, **{"torque[3]": 0.0})
     assert plant.do_step(0.0, 0.01)
 
 
 def test_parameters_are_fixed_after_initialisation() -> None:
     plant = UUVPlant(instance_name="unit")
     plant.exit_initialization_mode()
-    _set(plant, m=2.0, **{"omega[1]": 3.0})
+    set_ports(plant, m=2.0, **{"omega[1]": 3.0})
     assert _get(plant, ["m", "omega[1]"]).tolist() == [1.12, 3.0]
     assert any("['m']" in m.msg and m.status == Fmi2Status.warning for m in plant.log_queue)
 
@@ -167,7 +159,7 @@ def test_wrong_type_of_value_reference_is_an_error() -> None:
 
 def test_disturbance_matches_the_generator_at_the_end_of_each_step() -> None:
     dist = Disturbance(instance_name="unit")
-    _set(dist, seed=5, noise_dt=0.02, force3_sine_amplitude=0.3, force3_sine_frequency=0.5,
+    set_ports(dist, seed=5, noise_dt=0.02, force3_sine_amplitude=0.3, force3_sine_frequency=0.5,
          torque1_ramp_start=0.05, torque1_ramp_duration=0.1, torque1_ramp_peak=0.04,
          force1_step_time=0.07, force1_step_value=-1.0, force2_noise_sigma=0.2, force2_noise_tau=0.5)
     dist.setup_experiment(0.01)
@@ -193,7 +185,7 @@ def test_disturbance_matches_the_generator_at_the_end_of_each_step() -> None:
 )
 def test_bad_disturbance_parameter_names_the_fmi_variable(name: str, value: float) -> None:
     dist = Disturbance(instance_name="unit")
-    _set(dist, **{name: value})
+    set_ports(dist, **{name: value})
     with pytest.raises(SlaveCallError):
         dist.exit_initialization_mode()
     assert f"'{name}'" in _errors(dist)[0] and repr(value) in _errors(dist)[0], _errors(dist)
@@ -201,7 +193,7 @@ def test_bad_disturbance_parameter_names_the_fmi_variable(name: str, value: floa
 
 def test_negative_seed_is_rejected() -> None:
     dist = Disturbance(instance_name="unit")
-    _set(dist, seed=-3)
+    set_ports(dist, seed=-3)
     with pytest.raises(SlaveCallError, match="'seed' must be >= 0, got -3"):
         dist.exit_initialization_mode()
 
@@ -357,10 +349,10 @@ def test_initial_outputs_before_the_first_step_follow_the_declared_structure() -
     """The one hook: preview in initialisation mode; after it, only outputs with direct feedthrough follow."""
     plant = UUVPlant(instance_name="unit")
     plant.setup_experiment(0.0)
-    _set(plant, **{"x0[3]": -2.0, "omega[1]": 20.0})
+    set_ports(plant, **{"x0[3]": -2.0, "omega[1]": 20.0})
     assert _get(plant, ["z", "omega_applied[1]"]).tolist() == [-2.0, 15.0]  # the preview, saturated
     plant.exit_initialization_mode()
-    _set(plant, **{"omega[1]": 3.0})
+    set_ports(plant, **{"omega[1]": 3.0})
     # no direct feedthrough (ModelStructure/Outputs): the point of exitInitializationMode is kept
     assert _get(plant, ["z", "omega_applied[1]"]).tolist() == [-2.0, 15.0]
     assert plant.do_step(0.0, 0.01)
