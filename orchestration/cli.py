@@ -454,7 +454,7 @@ def entry() -> None:
     try:
         status = guard.run_guarded(_main_status, exit_process)
     finally:
-        exit_process(status)
+        exit_process(status, hosted_fmus=not guard.guarding())
 
 
 if __name__ == "__main__":

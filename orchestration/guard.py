@@ -33,13 +33,19 @@ from typing import Any
 
 from .signals import FORWARDED_SIGINT, signal_name
 
-__all__ = ["OWN_STATUSES", "run_guarded", "traced"]
+__all__ = ["OWN_STATUSES", "guarding", "run_guarded", "traced"]
 
 OWN_STATUSES = frozenset({0, 1, 2, 130, 143})
 """Exit statuses the command itself uses (ok, fault, invalid, interrupted by SIGINT / SIGTERM)."""
 _CRUMB = struct.Struct("<Bd64s48s")
 """Breadcrumb: inside an FMU call (1) or not (0), time (s), component (UTF-8), call."""
 _SHARED: mmap.mmap | None = None
+_GUARDING = False
+
+
+def guarding() -> bool:
+    """True in the guard's own process once it has forked the work (a process that runs no FMU)."""
+    return _GUARDING
 
 
 def _write(inside: int, t: float, component: bytes, call: bytes) -> None:
@@ -151,7 +157,7 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
     :func:`orchestration.process_exit.exit_process`). Without ``fork`` or with
     ``UUV_COSIM_GUARD=0``, ``work`` runs here and its status is returned.
     """
-    global _SHARED
+    global _SHARED, _GUARDING
     if not hasattr(os, "fork") or os.environ.get("UUV_COSIM_GUARD") == "0":
         return work()
     shared = mmap.mmap(-1, _CRUMB.size)  # anonymous and shared: the child's writes are seen here
@@ -178,6 +184,7 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
         finally:
             finish(status)
 
+    _GUARDING = True
     received: list[int] = []
 
     def forward(signum: int, frame: Any) -> None:

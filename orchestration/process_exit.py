@@ -82,15 +82,18 @@ def hard_exit_needed() -> bool:
     return version is not None and version <= _FIXED_AFTER
 
 
-def exit_process(status: int) -> NoReturn:
+def exit_process(status: int, *, hosted_fmus: bool = True) -> NoReturn:
     """Run the cleanups, flush stdout and stderr, and end the process with ``status``.
 
     With the defective pythonfmu (see :data:`DEFECT`) the interpreter's finalisation is skipped.
+    ``hosted_fmus=False`` says that the process never ran an FMU (the command line's guard, which only
+    waited for its child): it leaves with ``os._exit`` too, without the finalisation it does not need and
+    without importing ``importlib.metadata`` to read pythonfmu's version (~30 ms of every command; issue 13).
     """
     run_cleanups()
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(OSError, ValueError):  # a closed or broken stream
             stream.flush()
-    if hard_exit_needed():
+    if not hosted_fmus or hard_exit_needed():
         os._exit(status)
     sys.exit(status)
