@@ -38,7 +38,6 @@ from __future__ import annotations
 import contextlib
 import os
 import pickle
-import select
 import shutil
 import signal
 import subprocess
@@ -257,8 +256,6 @@ class IsolatedSlave:
         self.pid = self._proc.pid
         _LIVE.add(self)
         self._conn = Channel(parent)
-        self._spin = 0.0                    # s the master polls for a reply before it sleeps (placement)
-        self._stepped = False
         self._deferred: tuple[str, float | None, float | None] | None = None  # a reply awaited with the next call
         try:
             load_limit = None if timeout is None else max(timeout, LOAD_TIMEOUT_MIN)
@@ -322,7 +319,7 @@ class IsolatedSlave:
         """The worker's reply to ``call`` (raises its exception, or the fault of its death or time-out)."""
         conn = self._conn
         try:
-            if not conn.wait(limit, self._spin):
+            if limit is not None and not conn.wait(limit):
                 raise self._died(call, t, timed_out=limit)
             reply = conn.recv()
         except (EOFError, OSError) as exc:
@@ -436,7 +433,7 @@ class IsolatedSlave:
         self._check_alive()
         self._finish_pending()
         if not _GROUP.placed:
-            _GROUP.observe(self)
+            _GROUP.place()
         self.time = t
         self._send(HOT.pack(OP_STEP, self._dirty, t, h), self._step_call, t)
         self._dirty = False
@@ -562,7 +559,7 @@ class IsolatedSlave:
 
 
 PLACEMENT_VARIABLE = "UUV_COSIM_PLACEMENT"
-"""Environment variable: ``off`` leaves the CPUs of the master and its workers to the scheduler."""
+"""Environment variable: ``off`` leaves the CPUs of the master and its workers to the scheduler (:class:`_Group`)."""
 
 
 def _current_cpu() -> int | None:
@@ -578,76 +575,49 @@ def _current_cpu() -> int | None:
 class _Group:
     """The isolated slaves of this (master) process, and the CPUs their processes run on: the placement policy.
 
-    Decided once the master has stepped every isolated FMU once (the first master step), from what
-    it saw: whether a step was started while another was pending (a parallel master: Jacobi) or
-    not (a sequential one: Gauss-Seidel).
-
-    - Sequential: the master and every worker on one CPU, the master's own (of those in its
-      affinity mask). Only one process works at any time; a wake-up on the same CPU is a local
-      context switch (~3 µs a round trip here), one across CPUs of a virtual machine costs tens of µs.
-    - Parallel: POLICY TBD.
+    From the first step of the run on (its initialisation uses every CPU: the workers instantiate
+    their FMUs in parallel), the master and every worker run on one CPU, the one the master ran
+    on last (of those in its affinity mask). A round trip to a worker on the same CPU is a local
+    context switch (~3 µs here); to one on another CPU of a virtual machine it costs tens of µs
+    (the wake-up of an idle virtual CPU), more than any FMU of S1 but the MPC does in a step, so
+    that spreading the workers of a parallel master (Jacobi) over the CPUs was slower than this
+    (docs/fault_containment.md, "Where the workers run").
 
     Nothing is done with one CPU in the mask, or with ``UUV_COSIM_PLACEMENT=off``. The master's
-    mask is restored when the last isolated slave closes (sweeps and tests reuse the process).
+    mask is restored when the last isolated slave closes (sweeps and tests reuse the process);
+    a worker that starts while the group is placed joins its CPU.
     """
 
     def __init__(self) -> None:
         self.members: list[IsolatedSlave] = []
         self.placed = False
-        self.parallel = False
         self.saved: set[int] | None = None
-        self.plan: dict[str, set[int]] = {}
+        self.cpus: set[int] | None = None
 
     def join(self, slave: IsolatedSlave) -> None:
+        """``slave`` is bound (its worker loaded): a member until it closes."""
         self.members.append(slave)
-        if self.placed:
-            self._apply([slave])
-
-    def observe(self, slave: IsolatedSlave) -> None:
-        """Called at each step start until placed: learn the master's kind, place after its first step."""
-        if any(m._pending is not None for m in self.members if m is not slave):
-            self.parallel = True
-        if slave._stepped:
-            self.place()
-        slave._stepped = True
+        if self.cpus is not None:
+            self._pin(slave.pid)
 
     def place(self) -> None:
+        """At the first step of the run: the master and every member on the master's current CPU."""
         self.placed = True
-        mode = os.environ.get(PLACEMENT_VARIABLE, "auto")
-        if mode == "off" or not hasattr(os, "sched_setaffinity"):
+        if os.environ.get(PLACEMENT_VARIABLE, "on") == "off" or not hasattr(os, "sched_setaffinity"):
             return
-        cpus = sorted(os.sched_getaffinity(0))
-        if len(cpus) < 2:
+        mask = os.sched_getaffinity(0)
+        if len(mask) < 2:
             return
-        self.saved = set(cpus)
         here = _current_cpu()
-        here = here if here in cpus else cpus[0]
-        other = next(c for c in cpus if c != here)
-        self.plan = {"": {here}}
-        if not self.parallel or mode == "one":
-            self.spin = 0.0
-        else:
-            self.spin = float(os.environ.get("UUV_COSIM_SPIN", "0"))
-        heavy = set(os.environ.get("UUV_COSIM_HEAVY", "controller").split(","))
+        self.saved, self.cpus = set(mask), {here if here in mask else min(mask)}
+        self._pin(0)
         for m in self.members:
-            if self.parallel and mode != "one":
-                self.plan[m.name] = {other} if m.name in heavy else {here}
-            else:
-                self.plan[m.name] = {here}
-        with contextlib.suppress(OSError):
-            os.sched_setaffinity(0, self.plan[""])
-        self._apply(self.members)
+            self._pin(m.pid)
 
-    def _apply(self, slaves: Sequence[IsolatedSlave]) -> None:
-        for m in slaves:
-            cpus = self.plan.get(m.name) or self.plan.get("")
-            if cpus and m.pid is not None:
-                with contextlib.suppress(OSError):
-                    os.sched_setaffinity(m.pid, cpus)
-            sp = float(os.environ.get("UUV_COSIM_WSPIN", "0")) if self.parallel and m.name in set(os.environ.get("UUV_COSIM_HEAVY", "controller").split(",")) else 0.0
-            if sp:
-                m._slow("spin", (sp,), "spin", m.time)
-            m._spin = self.spin if self.parallel and m.name in set(os.environ.get("UUV_COSIM_HEAVY", "controller").split(",")) else 0.0
+    def _pin(self, pid: int | None) -> None:
+        if pid is not None and self.cpus is not None:
+            with contextlib.suppress(OSError):  # a worker that just died: its fault comes with the next call
+                os.sched_setaffinity(pid, self.cpus)
 
     def leave(self, slave: IsolatedSlave) -> None:
         """``slave`` is closed; the last one out restores the master's CPU mask."""
@@ -657,7 +627,7 @@ class _Group:
             if self.saved is not None:
                 with contextlib.suppress(OSError):
                     os.sched_setaffinity(0, self.saved)
-            self.saved, self.placed, self.parallel, self.plan = None, False, False, {}
+            self.saved, self.cpus, self.placed = None, None, False
 
 
 _GROUP = _Group()

@@ -75,20 +75,17 @@ class Channel:
     """Framed messages over a Unix stream socket: one ``sendall`` per message, one read for a small one.
 
     The protocol is strictly one command, one reply, so a read never holds more than one message
-    (the rest of a large one is read after). ``recv`` may first poll without blocking for ``spin``
-    seconds: a reply or command that comes within that time wakes no sleeping process (on
-    separate CPUs of a virtual machine a wake-up costs tens of µs). Descriptors sent with a
-    message (``SCM_RIGHTS``) are collected in :attr:`fds`.
+    (the rest of a large one is read after). With ``fds``, descriptors sent with a message
+    (``SCM_RIGHTS``) are collected in :attr:`fds` (the worker's end: the shared value buffer).
     """
 
-    def __init__(self, sock: Any) -> None:
+    def __init__(self, sock: Any, fds: bool = False) -> None:
         import socket
 
         self.sock = sock
         self.fds: list[int] = []
         self._rest = b""
-        self._dontwait = socket.MSG_DONTWAIT
-        self._anc = socket.CMSG_SPACE(4 * struct.calcsize("i"))
+        self._anc = socket.CMSG_SPACE(4 * struct.calcsize("i")) if fds else 0
         self._scm = (socket.SOL_SOCKET, socket.SCM_RIGHTS)
         self._poller: Any = None
 
@@ -104,34 +101,21 @@ class Channel:
         else:
             self.sock.sendall(FRAME.pack(len(data)) + data)
 
-    def _read(self, flags: int) -> bytes:
-        data, anc, _, _ = self.sock.recvmsg(_CHUNK, self._anc, flags)
-        for level, kind, raw in anc:
-            if (level, kind) == self._scm:
-                self.fds.extend(struct.unpack(f"{len(raw) // 4}i", raw[:len(raw) - len(raw) % 4]))
+    def _read(self) -> bytes:
+        if self._anc:
+            data, anc, _, _ = self.sock.recvmsg(_CHUNK, self._anc)
+            for level, kind, raw in anc:
+                if (level, kind) == self._scm:
+                    self.fds.extend(struct.unpack(f"{len(raw) // 4}i", raw[:len(raw) - len(raw) % 4]))
+        else:
+            data = self.sock.recv(_CHUNK)
         if not data:
             raise EOFError("the other end closed the connection")
         return data
 
-    def wait(self, timeout: float | None = None, spin: float = 0.0) -> bool:
+    def wait(self, timeout: float | None) -> bool:
         """Whether a message (or the end) is there within ``timeout`` s (None: wait for ever)."""
-        if self._rest:
-            return True
-        if spin > 0.0:
-            import time
-
-            clock, dontwait = time.perf_counter, self._dontwait
-            until = clock() + spin
-            while True:
-                try:
-                    self._rest = self._read(dontwait)
-                    return True
-                except BlockingIOError:
-                    if clock() > until:
-                        break
-                except EOFError:
-                    return True
-        if timeout is None:
+        if self._rest or timeout is None:
             return True
         if self._poller is None:
             import select
@@ -142,7 +126,12 @@ class Channel:
 
     def recv(self) -> bytes:
         """The next message (blocks); EOFError when the other end is gone."""
-        data, self._rest = self._rest, b""
+        if self._rest:
+            data, self._rest = self._rest, b""
+        else:
+            data = self._read()
+            if len(data) >= 4 and FRAME.unpack_from(data)[0] + 4 == len(data):  # the usual case: all of it
+                return data[4:]
         while True:
             if len(data) >= 4:
                 n = FRAME.unpack_from(data)[0] + 4
@@ -150,7 +139,7 @@ class Channel:
                     if len(data) > n:
                         self._rest = data[n:]
                     return data[4:n]
-            data += self._read(0)
+            data += self._read()
 
     def close(self) -> None:
         for fd in self.fds:
@@ -163,9 +152,8 @@ class Channel:
 class _Worker:
     """State of the worker: the slave and the shared buffer."""
 
-    def __init__(self, conn: Channel, spin: float = 0.0) -> None:
+    def __init__(self, conn: Channel) -> None:
         self.conn = conn
-        self.spin = spin
         self.slave: Any = None
         self.mm: mmap.mmap | None = None
 
@@ -189,12 +177,10 @@ class _Worker:
     def serve(self) -> None:
         """Answer commands until ``close`` or the end of the connection."""
         conn = self.conn
-        recv, send, wait, spin = conn.recv, conn.send, conn.wait, self.spin
+        recv, send = conn.recv, conn.send
         unpack = HOT.unpack
         while True:
             try:
-                if spin:
-                    wait(None, spin)
                 msg = recv()
             except (EOFError, OSError):
                 self.finish()
@@ -223,10 +209,6 @@ class _Worker:
                     self.finish()
                     send(OK)
                     return
-                if name == "spin":
-                    self.spin = spin = float(args[0])
-                    send(OK + pickle.dumps(None))
-                    continue
                 result = self.slow(name, args)
                 send(OK + pickle.dumps(result))
             except BaseException as exc:  # every failure goes back to the parent, described
@@ -283,7 +265,7 @@ def main(argv: list[str] | None = None) -> None:
     _die_with_parent()
     import socket
 
-    conn = Channel(socket.socket(fileno=int(args[0])))
+    conn = Channel(socket.socket(fileno=int(args[0])), fds=True)
     status = 0
     try:
         _Worker(conn).serve()
@@ -321,7 +303,7 @@ def forked_main(sock: Any, stderr_fd: int, tmp: str) -> NoReturn:
         os.environ["TMPDIR"] = tmp
         tempfile.tempdir = None
         status = 0
-        _Worker(Channel(sock)).serve()
+        _Worker(Channel(sock, fds=True)).serve()
     except BaseException:  # the parent sees the end of the connection and the status
         status = 4
     finally:
