@@ -13,15 +13,13 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import error_lines, processes_with, run_cli, start_cli
 
 from orchestration import load_scenario, plot_worker
 from orchestration.execution import Execution
@@ -31,77 +29,37 @@ from orchestration.system import build_system
 
 pytestmark = pytest.mark.integration
 
-ROOT = Path(__file__).resolve().parents[2]
 
-
-def _cli(args: list[str], tmp: Path, *, env: dict[str, str] | None = None, wait: bool = True):
-    """``uuv-cosim ARGS`` in its own process, with a private TMPDIR (the marker of its processes)."""
-    full = dict(os.environ, TMPDIR=str(tmp), **(env or {}))
-    proc = subprocess.Popen([sys.executable, "-m", "orchestration.cli", *args], cwd=ROOT, env=full,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    if not wait:
-        return proc
-    out, err = proc.communicate(timeout=300)
-    return proc.returncode, out, err
-
-
-def _processes_with(marker: str) -> list[int]:
-    """Live processes whose environment holds ``marker``."""
-    pids = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit() and int(entry) != os.getpid():
-            try:
-                env = Path(f"/proc/{entry}/environ").read_bytes()
-                state = Path(f"/proc/{entry}/status").read_text()
-            except OSError:
-                continue
-            if marker.encode() in env and "zombie" not in state.lower():
-                pids.append(int(entry))
-    return pids
-
-
-@pytest.fixture
-def private_tmp(tmp_path: Path) -> Path:
-    d = tmp_path / "tmp"
-    d.mkdir()
-    return d
-
-
-@pytest.fixture(scope="module")
-def s1(scenario_folder: Path) -> Path:
-    return scenario_folder / "s1_setpoint.toml"
-
-
-def _figure_here(s1: Path, out: Path, target: Path) -> Path:
+def _figure_here(s1_file: Path, out: Path, target: Path) -> Path:
     """S1's figure drawn in this process from the run's folder (signals.csv, its units)."""
     run = load_run(out)
-    system = build_system(load_scenario(s1, stop=2.0), emit_warnings=False)
+    system = build_system(load_scenario(s1_file, stop=2.0), emit_warnings=False)
     (job,) = figure_jobs(system.plots, target, run.time, run.signals, run.units)
     return render(job)
 
 
-def test_the_commands_figure_is_the_in_process_drawing_byte_for_byte(s1: Path, tmp_path: Path,
-                                                                     private_tmp: Path) -> None:
+def test_the_commands_figure_is_the_in_process_drawing_byte_for_byte(s1_file: Path, tmp_path: Path,
+                                                                     tmpdir_private: Path) -> None:
     out = tmp_path / "out"
-    status, _, err = _cli(["run", str(s1), "--stop", "2", "--out", str(out), "--no-progress"], private_tmp)
+    status, _, err = run_cli(["run", str(s1_file), "--stop", "2", "--out", str(out), "--no-progress"], tmpdir_private)
     assert status == 0, err
     files = json.loads((out / "manifest.json").read_text())["files"]
     assert "figure3.png" in files and (out / "report.html").stat().st_size > 1e6
-    here = _figure_here(s1, out, tmp_path / "here")
+    here = _figure_here(s1_file, out, tmp_path / "here")
     assert (out / "figure3.png").read_bytes() == here.read_bytes()
-    assert list(private_tmp.iterdir()) == [] and _processes_with(str(private_tmp)) == []
+    assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
 
 
 def test_a_figure_that_cannot_be_drawn_is_one_line_status_1_and_the_rest_is_written(
-        s1: Path, tmp_path: Path, private_tmp: Path) -> None:
+        s1_file: Path, tmp_path: Path, tmpdir_private: Path) -> None:
     broken = tmp_path / "broken"
     (broken / "matplotlib").mkdir(parents=True)
     (broken / "matplotlib" / "__init__.py").write_text("raise ImportError('matplotlib is broken here')\n")
     out = tmp_path / "out"
-    status, _, err = _cli(["run", str(s1), "--stop", "2", "--out", str(out), "--no-progress"], private_tmp,
+    status, _, err = run_cli(["run", str(s1_file), "--stop", "2", "--out", str(out), "--no-progress"], tmpdir_private,
                                env={"PYTHONPATH": str(broken)})
     assert status == 1, err
-    errors = [line for line in err.splitlines() if line.startswith("error:")]
+    errors = error_lines(err)
     assert "Traceback" not in err
     assert errors == [f"error: {out / 'figure3.png'}: cannot import or use matplotlib: ImportError: "
                       "matplotlib is broken here"], err
@@ -111,22 +69,22 @@ def test_a_figure_that_cannot_be_drawn_is_one_line_status_1_and_the_rest_is_writ
     assert not (out / "figure3.png").exists()
     for name in ("signals.csv", "metrics.json", "report.html"):
         assert (out / name).is_file(), name
-    assert list(private_tmp.iterdir()) == [] and _processes_with(str(private_tmp)) == []
+    assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
 
 
-def test_bad_input_after_the_fork_leaves_no_process(s1: Path, tmp_path: Path, private_tmp: Path) -> None:
-    status, _, err = _cli(["run", str(s1), "--set", "controller.horizn=3", "--out", str(tmp_path / "o")],
-                          private_tmp)
+def test_bad_input_after_the_fork_leaves_no_process(s1_file: Path, tmp_path: Path, tmpdir_private: Path) -> None:
+    status, _, err = run_cli(["run", str(s1_file), "--set", "controller.horizn=3", "--out", str(tmp_path / "o")],
+                          tmpdir_private)
     assert status == 2, err
     assert err.count("error:") == 1 and "horizn" in err and "Traceback" not in err
-    assert list(private_tmp.iterdir()) == [] and _processes_with(str(private_tmp)) == []
+    assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
 
 
 def test_sigint_during_the_run_writes_the_figure_of_the_rows_so_far_and_leaves_nothing(
-        s1: Path, tmp_path: Path, private_tmp: Path) -> None:
+        s1_file: Path, tmp_path: Path, tmpdir_private: Path) -> None:
     out = tmp_path / "out"
     # paced at 5x real time: the run takes 8 s of wall clock, the signal lands during it
-    proc = _cli(["run", str(s1), "--out", str(out), "--no-progress", "--real-time", "5"], private_tmp, wait=False)
+    proc = start_cli(["run", str(s1_file), "--out", str(out), "--no-progress", "--real-time", "5"], tmpdir_private)
     csv = out / "signals.csv"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None and not (
@@ -139,12 +97,12 @@ def test_sigint_during_the_run_writes_the_figure_of_the_rows_so_far_and_leaves_n
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "interrupted" and "figure3.png" in manifest["files"]
     assert (out / "figure3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert list(private_tmp.iterdir()) == [] and _processes_with(str(private_tmp)) == []
+    assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
 
 
-def test_in_one_process_the_worker_draws_what_the_run_draws_and_is_reaped(s1: Path, tmp_path: Path) -> None:
+def test_in_one_process_the_worker_draws_what_the_run_draws_and_is_reaped(s1_file: Path, tmp_path: Path) -> None:
     def execute(out: Path, figures: plot_worker.PlotWorker | None):
-        sc = load_scenario(s1, stop=1.0)
+        sc = load_scenario(s1_file, stop=1.0)
         sc.metrics = []
         return Execution(build_system(sc, emit_warnings=False), figures=figures).run(out)
 
@@ -164,10 +122,10 @@ def test_in_one_process_the_worker_draws_what_the_run_draws_and_is_reaped(s1: Pa
 
 
 def test_a_prepared_figure_is_the_figure_drawn_afresh_and_other_units_are_drawn_afresh(
-        s1: Path, tmp_path: Path) -> None:
+        s1_file: Path, tmp_path: Path) -> None:
     from orchestration.plot_worker import _draw, _prepare
 
-    system = build_system(load_scenario(s1), emit_warnings=False)
+    system = build_system(load_scenario(s1_file), emit_warnings=False)
     t = np.linspace(0.0, 40.0, 4001)
     names = {r.name for r in system.recorded}
     signals = {n: np.sin((1 + k % 7) * 0.1 * t) * (1 + k) for k, n in enumerate(sorted(names))}
