@@ -1,0 +1,126 @@
+"""Where isolated FMUs run (orchestration.isolation: placement policy, forked workers), and that it changes no result.
+
+The placement policy: from the first step of a run the master and every worker run on one CPU,
+the master's, of those in its affinity mask; the master's mask is restored when the last isolated
+slave closes; ``UUV_COSIM_PLACEMENT=off`` leaves the masks alone. Workers are forked from the
+master (no new interpreter), or started as a new interpreter with ``UUV_COSIM_WORKER_START=exec``.
+Each property is read from the operating system (``os.sched_getaffinity(pid)``, ``/proc/PID/cmdline``),
+and the results of every variant are compared bit for bit with in-process hosting.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from orchestration import load_scenario, run
+from orchestration.isolation import PLACEMENT_VARIABLE, WORKER_START_VARIABLE, isolating_factory, live_workers
+from orchestration.process_exit import temporary_folder
+
+pytestmark = [pytest.mark.integration,
+              pytest.mark.skipif(not hasattr(os, "sched_getaffinity"), reason="CPU affinity is a Linux interface")]
+
+STOP = 1.0  # s of S1: 100 steps
+
+
+def _s1(s1_file: Path, algorithm: str) -> Any:
+    sc = load_scenario(s1_file, algorithm=algorithm)
+    sc.simulation.stop = STOP
+    sc.metrics = []
+    return sc
+
+
+class _Watch:
+    """A proxy of an isolated slave noting, at each get after a step, its worker's CPU mask, the master's, and the
+    worker's command line."""
+
+    def __init__(self, slave: Any, seen: dict[str, list]) -> None:
+        self._slave = slave
+        self._seen = seen.setdefault(slave.name, [])
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._slave, name)
+
+    def get(self) -> None:
+        self._slave.get()
+        if self._slave.time > 0.0:  # after the first step, when the policy has placed the run
+            pid = self._slave.pid
+            self._seen.append((pid, os.sched_getaffinity(pid), os.sched_getaffinity(0),
+                               Path(f"/proc/{pid}/cmdline").read_bytes()))
+
+
+def _watched_run(s1_file: Path, algorithm: str) -> tuple[Any, dict[str, list]]:
+    seen: dict[str, list] = {}
+    iso = isolating_factory("all")
+    result = run(_s1(s1_file, algorithm), slave_factory=lambda n, i, f: _Watch(iso(n, i, f), seen))
+    return result, seen
+
+
+def _assert_equal(a: Any, b: Any) -> None:
+    assert a.ok and b.ok, (a.fault, b.fault)
+    assert a.steps_done == b.steps_done == round(STOP / 0.01)
+    np.testing.assert_array_equal(a.time, b.time)
+    assert set(a.signals) == set(b.signals) and len(a.signals) > 40
+    # the MPC's solve_time is its own wall-clock measurement; every other signal must be identical
+    differ = [n for n in a.signals if n != "controller.solve_time" and not np.array_equal(a[n], b[n], equal_nan=True)]
+    assert differ == []
+    assert abs(a["plant.z"][-1]) > 1e-3  # the vehicle moved: the comparison is not one of constants
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_placement_puts_master_and_workers_on_one_cpu_and_restores_the_mask(s1_file: Path, algorithm: str) -> None:
+    mask = os.sched_getaffinity(0)
+    if len(mask) < 2:
+        pytest.skip("one CPU: the policy does nothing (tested below)")
+    inproc = run(_s1(s1_file, algorithm))
+    isolated, seen = _watched_run(s1_file, algorithm)
+    _assert_equal(inproc, isolated)
+    assert set(seen) == {"plant", "disturbance", "observer", "reference", "controller"}
+    masks = {frozenset(m) for rows in seen.values() for _, worker, master, _ in rows for m in (worker, master)}
+    assert len(masks) == 1, masks  # every worker and the master, at every step: one and the same mask
+    (one,) = masks
+    assert len(one) == 1 and one <= mask  # one CPU, of those the master was allowed
+    assert len({pid for rows in seen.values() for pid, *_ in rows}) == 5  # five worker processes
+    assert os.sched_getaffinity(0) == mask  # restored after the run
+    assert live_workers() == []
+
+
+def test_placement_off_and_a_one_cpu_mask_leave_every_mask_alone(s1_file: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    mask = os.sched_getaffinity(0)
+    if len(mask) < 2:
+        pytest.skip("needs two CPUs to tell 'left alone' from 'placed'")
+    monkeypatch.setenv(PLACEMENT_VARIABLE, "off")
+    r, seen = _watched_run(s1_file, "gauss-seidel")
+    assert r.ok and seen
+    assert all(m == mask and master == mask for rows in seen.values() for _, m, master, _ in rows)
+    monkeypatch.delenv(PLACEMENT_VARIABLE)
+    cpu = max(mask)
+    os.sched_setaffinity(0, {cpu})
+    try:
+        r, seen = _watched_run(s1_file, "jacobi")
+        assert os.sched_getaffinity(0) == {cpu}
+    finally:
+        os.sched_setaffinity(0, mask)
+    assert r.ok and all(m == {cpu} and master == {cpu} for rows in seen.values() for _, m, master, _ in rows)
+
+
+def test_workers_are_forked_or_new_interpreters_with_equal_results(s1_file: Path,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """Forked workers share the master's command line; ``exec`` ones run isolation_worker; results are equal."""
+    survivor = temporary_folder("uuv-cosim-test-cleanup-")  # a forked worker must not run the master's cleanups
+    results, commands = {}, {}
+    for start in ("fork", "exec"):
+        monkeypatch.setenv(WORKER_START_VARIABLE, start)
+        results[start], seen = _watched_run(s1_file, "gauss-seidel")
+        assert live_workers() == []
+        commands[start] = [cmd for rows in seen.values() for cmd in {row[3] for row in rows}]
+    assert len(commands["fork"]) == len(commands["exec"]) == 5
+    assert set(commands["fork"]) == {Path("/proc/self/cmdline").read_bytes()}
+    assert all(b"from orchestration.isolation_worker import main" in cmd for cmd in commands["exec"])
+    _assert_equal(results["fork"], results["exec"])
+    assert survivor.is_dir()
