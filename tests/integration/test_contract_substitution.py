@@ -38,10 +38,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import write_scenarios
 
 pytestmark = pytest.mark.integration
 
-ROOT = Path(__file__).resolve().parents[2]
 SOURCES = Path(__file__).parent / "contract_fmus"
 MODELS = {"plant": "IndependentPlant", "observer": "IndependentObserver", "controller": "IndependentController"}
 OURS = ("UUVPlant", "Disturbance", "Observer", "Reference", "MPC")
@@ -101,18 +101,6 @@ class Run:
         return json.loads((self.out / "manifest.json").read_text())
 
 
-def _build_contract_fmus(out: Path) -> dict[str, Path]:
-    """``pythonfmu build`` each contract FMU (with the shared ``contract_ports`` helper) into ``out``."""
-    exe = Path(sys.executable).with_name("pythonfmu")
-    paths = {}
-    for comp, model in MODELS.items():
-        script = SOURCES / f"independent_{comp}.py"
-        subprocess.run([str(exe), "build", "-f", str(script), str(SOURCES / "contract_ports.py"), "-d", str(out)],
-                       check=True, capture_output=True, cwd=out)
-        paths[comp] = out / f"{model}.fmu"
-    return paths
-
-
 def _command(case: Case, scenarios: Path, contract: dict[str, Path], out: Path) -> list[str]:
     cmd = [str(Path(sys.executable).with_name("uuv-cosim")), "run", str(scenarios / f"{case.scenario}.toml"),
            "--out", str(out), "--no-progress"]
@@ -126,16 +114,14 @@ def _command(case: Case, scenarios: Path, contract: dict[str, Path], out: Path) 
 
 
 @pytest.fixture(scope="module")
-def runs(fmu_path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
+def runs(fmu_path, pythonfmu_fmu, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
     """Every case of CASES, run once per module as a subprocess, two at a time."""
     build_dir = {fmu_path(name).parent for name in OURS}.pop()
     base = tmp_path_factory.mktemp("contract_substitution")
-    (base / "fmus").mkdir()
-    contract = _build_contract_fmus(base / "fmus")
-    scenarios = base / "scenarios"
-    scenarios.mkdir()
-    for src in (ROOT / "scenarios").glob("*.toml"):     # S3 files extend S1/S2 files of the same folder
-        (scenarios / src.name).write_text(src.read_text().replace('"../fmus/build/', f'"{build_dir}/'))
+    # each contract FMU with the shared ``contract_ports`` helper
+    contract = {comp: pythonfmu_fmu(SOURCES / f"independent_{comp}.py", SOURCES / "contract_ports.py")
+                for comp in MODELS}
+    scenarios = write_scenarios(base / "scenarios", build_dir)  # all: S3 files extend S1/S2 files
 
     def one(name: str) -> Run:
         case, out = CASES[name], base / "results" / name

@@ -13,13 +13,12 @@ import csv
 import json
 import math
 import os
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import error_lines, processes_with, run_cli, start_cli
 
 from orchestration import load_scenario, run
 from orchestration.errors import FMUCallError, NonFiniteOutputError
@@ -28,30 +27,13 @@ from orchestration.slave import live_instances
 
 pytestmark = pytest.mark.integration
 
-ROOT = Path(__file__).resolve().parents[2]
 FAULT_SOURCES = Path(__file__).parent / "fault_fmus"
 
 
 @pytest.fixture(scope="session")
-def fault_controller(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def fault_controller(pythonfmu_fmu) -> Path:
     """FaultController.fmu, built once per session with pythonfmu."""
-    out = tmp_path_factory.getbasetemp() / "fault_fmus"
-    out.mkdir(exist_ok=True)
-    target = out / "FaultController.fmu"
-    if not target.exists():
-        exe = Path(sys.executable).with_name("pythonfmu")
-        subprocess.run([str(exe), "build", "-f", str(FAULT_SOURCES / "fault_controller.py"), "-d", str(out)],
-                       check=True, capture_output=True, cwd=out)
-    return target
-
-
-@pytest.fixture(scope="module")
-def s1_file(fmu_paths: dict[str, Path], fmu_build_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """scenarios/s1_setpoint.toml with its FMU paths pointed at the session's build."""
-    path = tmp_path_factory.mktemp("s1") / "s1_setpoint.toml"
-    text = (ROOT / "scenarios" / "s1_setpoint.toml").read_text()
-    path.write_text(text.replace('"../fmus/build/', f'"{fmu_build_dir}/'))
-    return path
+    return pythonfmu_fmu(FAULT_SOURCES / "fault_controller.py")
 
 
 def _s1(s1_file: Path, fault_fmu: Path | None = None, fault: str = "none", stop: float | None = None, **kw):
@@ -207,43 +189,6 @@ def test_an_fmu_that_cannot_load_is_a_fault_and_leaves_no_worker(s1_file: Path, 
 
 # ---------------------------------------------------------------------------------------- the command line
 
-def _cli(args: list[str], tmp: Path, *, wait: bool = True, **kw):
-    """``uuv-cosim ARGS`` in its own process (as a user runs it), with a private TMPDIR."""
-    env = dict(os.environ, TMPDIR=str(tmp))
-    proc = subprocess.Popen([sys.executable, "-m", "orchestration.cli", *args], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True, **kw)
-    if not wait:
-        return proc
-    out, err = proc.communicate(timeout=300)
-    return proc.returncode, out, err
-
-
-def _processes_with(marker: str) -> list[int]:
-    """Live processes whose environment holds ``marker`` (the private TMPDIR of a command)."""
-    pids = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit() and int(entry) != os.getpid():
-            try:
-                env = Path(f"/proc/{entry}/environ").read_bytes()
-                state = Path(f"/proc/{entry}/status").read_text()
-            except OSError:
-                continue
-            if marker.encode() in env and "zombie" not in state.lower():
-                pids.append(int(entry))
-    return pids
-
-
-def _errors(err: str) -> list[str]:
-    return [line for line in err.splitlines() if line.startswith("error:")]
-
-
-@pytest.fixture
-def tmpdir_private(tmp_path: Path) -> Path:
-    d = tmp_path / "tmp"
-    d.mkdir()
-    return d
-
-
 def _fault_args(s1_file: Path, fault_controller: Path, fault: str, out: Path) -> list[str]:
     return ["run", str(s1_file), "--stop", "2", "--replace", f"controller={fault_controller}",
             "--set", f'controller.fault="{fault}"', "--out", str(out), "--no-progress"]
@@ -253,15 +198,15 @@ def _fault_args(s1_file: Path, fault_controller: Path, fault: str, out: Path) ->
 def test_cli_isolated_process_faults_end_with_a_message_partial_results_and_nothing_left(
         s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path, fault: str) -> None:
     out = tmp_path / "out"
-    status, _, err = _cli([*_fault_args(s1_file, fault_controller, fault, out), "--isolate", "controller",
-                           "--timeout", "2"], tmpdir_private)
+    status, _, err = run_cli([*_fault_args(s1_file, fault_controller, fault, out), "--isolate", "controller",
+                              "--timeout", "2"], tmpdir_private)
     assert status == 1, err
-    assert _errors(err) == [f"error: component 'controller': {PROCESS[fault]}"], err
+    assert error_lines(err) == [f"error: component 'controller': {PROCESS[fault]}"], err
     assert "Traceback" not in err
     _, data = _read_csv(out / "signals.csv")
     assert data.shape[0] == 101 and data[-1, 0] == pytest.approx(1.0)
     assert json.loads((out / "manifest.json").read_text())["status"] == "fault"
-    assert list(tmpdir_private.iterdir()) == [] and _processes_with(str(tmpdir_private)) == []
+    assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
 
 
 @pytest.mark.parametrize(("fault", "how", "status"), [("exit", "ended with exit status 3", 3),
@@ -269,15 +214,15 @@ def test_cli_isolated_process_faults_end_with_a_message_partial_results_and_noth
 def test_cli_in_process_exit_or_crash_is_named_and_tells_to_isolate(
         s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path, fault: str, how: str,
         status: int) -> None:
-    got, _, err = _cli(_fault_args(s1_file, fault_controller, fault, tmp_path / "out"), tmpdir_private)
+    got, _, err = run_cli(_fault_args(s1_file, fault_controller, fault, tmp_path / "out"), tmpdir_private)
     assert got == status, err
-    assert _errors(err) == [
+    assert error_lines(err) == [
         f"error: the run's process {how} inside fmi2DoStep of component 'controller' at t=1 s: an FMU hosted in the "
         "master's process took the run down (on disk: the results streamed so far, the manifest still 'running'). "
         "Run the component isolated (--isolate controller, or isolation = \"process\" in its scenario table) to "
         "contain such a fault: it is then reported with the results up to it."], err
     # the guard removes the dead run's temporary folder (its FMU extractions)
-    assert list(tmpdir_private.iterdir()) == [] and _processes_with(str(tmpdir_private)) == []
+    assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
 
 
 def test_cli_in_process_hang_is_named_and_the_warning_tells_to_isolate(
@@ -286,8 +231,8 @@ def test_cli_in_process_hang_is_named_and_the_warning_tells_to_isolate(
     import signal
     import time
 
-    proc = _cli([*_fault_args(s1_file, fault_controller, "hang", tmp_path / "out"), "--timeout", "2"],
-                tmpdir_private, wait=False)
+    proc = start_cli([*_fault_args(s1_file, fault_controller, "hang", tmp_path / "out"), "--timeout", "2"],
+                     tmpdir_private)
     deadline = time.monotonic() + 120
     lines: list[str] = []
     while time.monotonic() < deadline:
@@ -310,13 +255,13 @@ def test_cli_sigterm_writes_partial_results_and_leaves_nothing(s1_file: Path, tm
 
     out = tmp_path / "out"
     # paced at 5x real time, S1's 40 s take 8 s of wall clock: the signal lands while the run goes on
-    proc = _cli(["run", str(s1_file), "--out", str(out), "--no-progress", "--isolate", "plant", "--real-time", "5"],
-                tmpdir_private, wait=False)
+    proc = start_cli(["run", str(s1_file), "--out", str(out), "--no-progress", "--isolate", "plant",
+                      "--real-time", "5"], tmpdir_private)
     # wait for the run loop: the isolated plant's worker up, the manifest saying 'running', rows streamed to disk
     signals, manifest_file = out / "signals.csv", out / "manifest.json"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None and not (
-            len(_processes_with(str(tmpdir_private))) >= 3 and signals.is_file()
+            len(processes_with(str(tmpdir_private))) >= 3 and signals.is_file()
             and len(signals.read_text().splitlines()) > 2 and manifest_file.is_file()
             and '"running"' in manifest_file.read_text()):
         time.sleep(0.1)
@@ -324,12 +269,12 @@ def test_cli_sigterm_writes_partial_results_and_leaves_nothing(s1_file: Path, tm
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err
-    assert len(_errors(err)) == 1 and _errors(err)[0].startswith("error: interrupted (SIGTERM) at t="), err
+    assert len(error_lines(err)) == 1 and error_lines(err)[0].startswith("error: interrupted (SIGTERM) at t="), err
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "interrupted"
     _, data = _read_csv(out / "signals.csv")
     assert 1 < data.shape[0] < 4001 and data.shape[0] == manifest["simulation"]["steps_done"] + 1
-    assert list(tmpdir_private.iterdir()) == [] and _processes_with(str(tmpdir_private)) == []
+    assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
 
 
 # ---------------------------------------------------------------------------------------- bad input, up front
@@ -346,9 +291,9 @@ def test_cli_sigterm_writes_partial_results_and_leaves_nothing(s1_file: Path, tm
 def test_cli_bad_input_is_one_line_and_status_2_before_any_fmu_is_loaded(
         s1_file: Path, tmp_path: Path, tmpdir_private: Path, args: list[str], words: str) -> None:
     out = tmp_path / "out"
-    status, _, err = _cli(["run", str(s1_file), "--out", str(out), *args], tmpdir_private)
+    status, _, err = run_cli(["run", str(s1_file), "--out", str(out), *args], tmpdir_private)
     assert status == 2, err
-    assert len(_errors(err)) == 1 and words in _errors(err)[0], err
+    assert len(error_lines(err)) == 1 and words in error_lines(err)[0], err
     assert "Traceback" not in err
     assert not out.exists() and list(tmpdir_private.iterdir()) == []  # nothing extracted, nothing written
 
@@ -359,20 +304,20 @@ def test_cli_unusable_output_folders_are_refused_at_once(s1_file: Path, tmp_path
     blocker = tmp_path / "a_file"
     blocker.write_text("mine")
     out = {"file": blocker, "under_a_file": blocker / "out", "read_only": Path("/proc/uuv-cosim-out")}[case]
-    status, _, err = _cli(["run", str(s1_file), "--out", str(out)], tmpdir_private)
+    status, _, err = run_cli(["run", str(s1_file), "--out", str(out)], tmpdir_private)
     assert status == 2, err
-    assert len(_errors(err)) == 1 and "output folder" in _errors(err)[0] and "Traceback" not in err
+    assert len(error_lines(err)) == 1 and "output folder" in error_lines(err)[0] and "Traceback" not in err
     assert blocker.read_text() == "mine" and list(tmpdir_private.iterdir()) == []
 
 
 def test_cli_a_used_folder_is_refused_and_overwrite_leaves_only_the_new_run(
         s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path) -> None:
     out = tmp_path / "out"
-    assert _cli(["run", str(s1_file), "--stop", "2", "--out", str(out), "--no-progress"], tmpdir_private)[0] == 0
+    assert run_cli(["run", str(s1_file), "--stop", "2", "--out", str(out), "--no-progress"], tmpdir_private)[0] == 0
     (out / "my_notes.txt").write_text("mine")
-    status, _, err = _cli(_fault_args(s1_file, fault_controller, "discard", out), tmpdir_private)
+    status, _, err = run_cli(_fault_args(s1_file, fault_controller, "discard", out), tmpdir_private)
     assert status == 2 and "already holds files" in err and "--overwrite" in err
-    status, _, err = _cli([*_fault_args(s1_file, fault_controller, "discard", out), "--overwrite"], tmpdir_private)
+    status, _, err = run_cli([*_fault_args(s1_file, fault_controller, "discard", out), "--overwrite"], tmpdir_private)
     assert status == 1, err
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "fault"
@@ -387,14 +332,14 @@ def test_cli_a_second_run_into_a_folder_in_use_is_refused(s1_file: Path, tmp_pat
     from orchestration.outdir import claim
 
     with claim(tmp_path / "out"):
-        status, _, err = _cli(["run", str(s1_file), "--stop", "2", "--out", str(tmp_path / "out")], tmpdir_private)
+        status, _, err = run_cli(["run", str(s1_file), "--stop", "2", "--out", str(tmp_path / "out")], tmpdir_private)
     assert status == 2 and f"in use by another run (process {os.getpid()})" in err, err
 
 
 def test_cli_quick_try_stop_2_runs_and_reports_late_metrics_as_nan(s1_file: Path, tmp_path: Path,
                                                                   tmpdir_private: Path) -> None:
-    status, out, err = _cli(["run", str(s1_file), "--stop", "2", "--out", str(tmp_path / "out"), "--no-progress"],
-                            tmpdir_private)
+    status, out, err = run_cli(["run", str(s1_file), "--stop", "2", "--out", str(tmp_path / "out"), "--no-progress"],
+                               tmpdir_private)
     assert status == 0, err
     assert "rms_position_error_last10 = nan" in out and "rms_position_error = " in out
     assert "metric 'rms_position_error_last10': window [30, 40] s lies outside the run [0, 2] s" in err
@@ -406,8 +351,8 @@ def test_cli_quick_try_stop_2_runs_and_reports_late_metrics_as_nan(s1_file: Path
 def test_cli_validate_a_corrupt_fmu_is_one_line(tmp_path: Path, tmpdir_private: Path) -> None:
     bad = tmp_path / "Corrupt.fmu"
     bad.write_bytes(b"PK\x03\x04 truncated")
-    status, _, err = _cli(["validate", str(bad)], tmpdir_private)
-    assert status == 2 and _errors(err) == [f"error: {bad}: not an FMU: the file is not a zip archive "
+    status, _, err = run_cli(["validate", str(bad)], tmpdir_private)
+    assert status == 2 and error_lines(err) == [f"error: {bad}: not an FMU: the file is not a zip archive "
                                             "(corrupt or truncated?)"], err
 
 
@@ -415,7 +360,7 @@ def test_plot_file_names_outside_the_folder_are_refused(s1_file: Path, tmp_path:
     from orchestration.errors import ScenarioError
 
     text = s1_file.read_text().replace('file = "figure3.png"', 'file = "../../figure3.png"')
-    bad = s1_file.with_name("s1_bad_plot.toml")
+    bad = tmp_path / "s1_bad_plot.toml"
     bad.write_text(text)
     with pytest.raises(ScenarioError, match=r"plot file name '../../figure3.png' must be a relative path"):
         load_scenario(bad)

@@ -33,6 +33,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from helpers import write_scenarios
 
 from orchestration import Scenario, load_scenario, run
 from orchestration.preflight import preflight
@@ -47,8 +48,6 @@ STATES = [f"plant.{s}" for s in ("x", "y", "z", "phi", "theta", "psi", "u", "v",
 SIGNALS = STATES + [f"controller.omega[{i}]" for i in range(1, 5)] + \
     [f"observer.dhat[{i}]" for i in range(1, 7)] + ["controller.iterations"]
 
-ROOT = Path(__file__).resolve().parents[2]
-
 
 def load_s1(build_dir: Path, tmp: Path, variant: str | None = None, **overrides) -> Scenario:
     """``scenarios/s1_setpoint.toml`` with its FMUs taken from ``build_dir``, for a comparison at the same step.
@@ -57,10 +56,7 @@ def load_s1(build_dir: Path, tmp: Path, variant: str | None = None, **overrides)
     algorithm) instead of Gauss-Seidel. The controller steps at every base step as in the file (it
     re-solves every Ts / h = 5 calls itself), which the assignment below keeps true if the file changes.
     """
-    text = (ROOT / "scenarios" / "s1_setpoint.toml").read_text().replace('"../fmus/build/', f'"{build_dir}/')
-    tmp.mkdir(parents=True, exist_ok=True)
-    path = tmp / "s1_setpoint.toml"
-    path.write_text(text)
+    path = write_scenarios(tmp, build_dir, "s1_setpoint.toml") / "s1_setpoint.toml"
     set_values = dict(overrides.pop("set_values", {}))
     sc = load_scenario(path, variant, algorithm="jacobi", set_values=set_values, **overrides)
     sc.components["controller"].step_multiple = 1
@@ -142,10 +138,7 @@ def test_s1_as_written_round_trips_through_ssp(s1):
     """The file's S1 unchanged (its algorithm, schedule, seed, metrics): export, import, identical results."""
     from orchestration.ssp_import import import_ssp
 
-    text = (ROOT / "scenarios" / "s1_setpoint.toml").read_text().replace('"../fmus/build/', f'"{s1.build}/')
-    (s1.dir / "as_written").mkdir()
-    path = s1.dir / "as_written" / "s1_setpoint.toml"
-    path.write_text(text)
+    path = write_scenarios(s1.dir / "as_written", s1.build, "s1_setpoint.toml") / "s1_setpoint.toml"
     original = load_scenario(path)
     ssp = export_ssp(original, s1.dir / "as_written" / "s1.ssp")
     imported = import_ssp(ssp.path)

@@ -35,6 +35,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
+from helpers import run_cli
 
 pytestmark = [pytest.mark.integration, pytest.mark.system_packages("gcc", "libc6-dev")]
 
@@ -203,19 +204,9 @@ def test_same_variables_as_the_python_plant(native_fmus: dict[str, Path], fmu_pa
         assert [v.variable.name for v in md.outputs] == [v.variable.name for v in python.outputs]
 
 
-@pytest.fixture(scope="module")
-def s1_scenario(fmu_paths: dict[str, Path], fmu_build_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """scenarios/s1_setpoint.toml with its FMU paths pointed at the session's build folder."""
-    path = tmp_path_factory.mktemp("s1") / "s1_setpoint.toml"
-    text = (ROOT / "scenarios" / "s1_setpoint.toml").read_text()
-    path.write_text(text.replace('"../fmus/build/', f'"{fmu_build_dir}/'))
-    return path
-
-
 def _cli_run(scenario: Path, out: Path, *args: str) -> tuple[dict[str, float], np.ndarray, list[str]]:
     """``uuv-cosim run``; its metrics, and the recorded signals (rows) with their names."""
-    cmd = [sys.executable, "-m", "orchestration.cli", "run", str(scenario), "--out", str(out), *args]
-    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600, check=False)
+    res = run_cli(["run", str(scenario), "--out", str(out), *args], cwd=ROOT, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     metrics = {k: v["value"] for k, v in json.loads((out / "metrics.json").read_text())["metrics"].items()}
     names = (out / "signals.csv").read_text().splitlines()[0].split(",")
@@ -223,12 +214,12 @@ def _cli_run(scenario: Path, out: Path, *args: str) -> tuple[dict[str, float], n
 
 
 @pytest.fixture(scope="module")
-def s1_with_c_plant(s1_scenario: Path, native_fmus: dict[str, Path],
+def s1_with_c_plant(s1_file: Path, native_fmus: dict[str, Path],
                     tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, float], np.ndarray, list[str]]:
-    return _cli_run(s1_scenario, tmp_path_factory.mktemp("s1c"), "--replace", f"plant={native_fmus['UUVPlantC']}")
+    return _cli_run(s1_file, tmp_path_factory.mktemp("s1c"), "--replace", f"plant={native_fmus['UUVPlantC']}")
 
 
-def test_s1_with_the_c_plant_meets_the_s1_claims(s1_with_c_plant, s1_scenario: Path, native_fmus: dict[str, Path],
+def test_s1_with_the_c_plant_meets_the_s1_claims(s1_with_c_plant, s1_file: Path, native_fmus: dict[str, Path],
                                                  tmp_path: Path) -> None:
     metrics, signals, names = s1_with_c_plant
     time = signals[:, names.index("time")]
@@ -238,18 +229,18 @@ def test_s1_with_the_c_plant_meets_the_s1_claims(s1_with_c_plant, s1_scenario: P
     # the metric the CLI wrote, evaluated again from the recorded signals
     assert metrics["rms_position_error_last10"] == pytest.approx(np.sqrt(np.mean(error[last] ** 2)), rel=1e-9)
     assert metrics["rms_position_error_last10"] < 0.03
-    baseline, _, _ = _cli_run(s1_scenario, tmp_path / "baseline", "--variant", "baseline",
+    baseline, _, _ = _cli_run(s1_file, tmp_path / "baseline", "--variant", "baseline",
                               "--replace", f"plant={native_fmus['UUVPlantC']}")
     assert baseline["rms_position_error_last10"] >= 3.0 * metrics["rms_position_error_last10"]
 
 
-def test_s1_closed_loop_with_the_c_plant_equals_s1_with_the_python_plant(s1_with_c_plant, s1_scenario: Path,
+def test_s1_closed_loop_with_the_c_plant_equals_s1_with_the_python_plant(s1_with_c_plant, s1_file: Path,
                                                                            tmp_path: Path) -> None:
     """The whole loop (observer, MPC, disturbance) sees the same plant: every recorded signal but the MPC's
     wall-clock solve_time agrees; a 1e-16 difference could grow through the loop, so this holds because the
     plants agree to the last bit (1e-12 allowed, as for the open-loop replay)."""
     _, c_signals, names = s1_with_c_plant
-    _, py_signals, py_names = _cli_run(s1_scenario, tmp_path / "python")
+    _, py_signals, py_names = _cli_run(s1_file, tmp_path / "python")
     assert py_names == names
     keep = [i for i, n in enumerate(names) if n != "controller.solve_time"]
     assert len(keep) > 50

@@ -12,8 +12,6 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import subprocess
-import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -85,25 +83,16 @@ def _errors(log: list[dict]) -> list[str]:
     return [e["message"] for e in log if e["level"] == "SEVERE"]
 
 
-def _scenario(fmu_build_dir: Path, folder: Path) -> Path:
-    """S1 as written, its ../fmus/build/ paths pointed at the session's FMU build."""
-    path = folder / "s1_setpoint.toml"
-    path.write_text((ROOT / "scenarios" / "s1_setpoint.toml").read_text()
-                    .replace('"../fmus/build/', f'"{fmu_build_dir}/'))
-    return path
-
-
 @pytest.fixture(scope="module")
-def s1_runs(fmu_paths, fmu_build_dir, tmp_path_factory) -> Callable[[str | None], tuple[RunResult, Path]]:
+def s1_runs(s1_file, tmp_path_factory) -> Callable[[str | None], tuple[RunResult, Path]]:
     """S1 of a variant, run once per module into its own folder."""
     folder = tmp_path_factory.mktemp("report")
-    path = _scenario(fmu_build_dir, folder)
     cache: dict[str | None, tuple[RunResult, Path]] = {}
 
     def get(variant: str | None) -> tuple[RunResult, Path]:
         if variant not in cache:
             out = folder / (variant or "base")
-            result = run(load_scenario(path, variant), out)
+            result = run(load_scenario(s1_file, variant), out)
             assert result.ok, result.fault
             cache[variant] = (result, out)
         return cache[variant]
@@ -241,13 +230,9 @@ def test_compare_overlays_the_variants_decimated_from_their_folders(s1_runs, bro
 
 
 @pytest.fixture(scope="module")
-def clock_fmu(tmp_path_factory) -> Path:
+def clock_fmu(pythonfmu_fmu) -> Path:
     """The real-time tests' clock FMU (y = t), built with pythonfmu."""
-    out = tmp_path_factory.mktemp("report_fmus")
-    exe = Path(sys.executable).with_name("pythonfmu")
-    subprocess.run([str(exe), "build", "-f", str(Path(__file__).parent / "realtime_fmus" / "rt_slow.py"), "-d",
-                    str(out)], check=True, capture_output=True, cwd=out)
-    return out / "RtSlow.fmu"
+    return pythonfmu_fmu(Path(__file__).parent / "realtime_fmus" / "rt_slow.py")
 
 
 def test_cli_run_and_compare_write_the_report(clock_fmu, tmp_path) -> None:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
+from helpers import processes_with, run_cli, start_cli
 
 from orchestration.sweep import execute_run, expand_runs, load_sweep, run_sweep
 
@@ -63,10 +63,6 @@ def test_a_value_outside_the_declared_bounds_anywhere_in_the_design_refuses_the_
         sweep_file: Path, tmp_path: Path) -> None:
     """The plant FMU declares V >= 0: a negative sample refuses the sweep before any worker starts, whichever
     run it falls in (the first run of each variant is built; the others are checked against the bounds)."""
-    import os
-    import subprocess
-    import sys
-
     from orchestration.errors import ScenarioError
 
     sweep_file.write_text(SWEEP.replace('kind = "uniform"\nlow = 9.0e-4\nhigh = 1.05e-3',
@@ -85,9 +81,8 @@ def test_a_value_outside_the_declared_bounds_anywhere_in_the_design_refuses_the_
     assert "outside the range the FMU declares for it: [0, +inf)" in message, message
     assert not (tmp_path / "out").exists()  # refused before anything was written or started
 
-    proc = subprocess.run([sys.executable, "-m", "orchestration.cli", "sweep", str(sweep_file), "--out",
-                           str(tmp_path / "out"), "--no-progress", "--workers", "2"], capture_output=True, text=True,
-                          env=dict(os.environ), timeout=120)
+    proc = run_cli(["sweep", str(sweep_file), "--out", str(tmp_path / "out"), "--no-progress", "--workers", "2"],
+                   timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert "variable 'V': run " in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
     assert not (tmp_path / "out").exists()
@@ -162,16 +157,9 @@ values = {fail_times}
 
 
 @pytest.fixture(scope="module")
-def fault_controller(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """FaultController.fmu (tests/integration/fault_fmus), built once for the module."""
-    import subprocess
-    import sys
-
-    out = tmp_path_factory.mktemp("fault_fmus")
-    exe = Path(sys.executable).with_name("pythonfmu")
-    subprocess.run([str(exe), "build", "-f", str(Path(__file__).parent / "fault_fmus" / "fault_controller.py"),
-                    "-d", str(out)], check=True, capture_output=True, cwd=out)
-    return out / "FaultController.fmu"
+def fault_controller(pythonfmu_fmu) -> Path:
+    """FaultController.fmu (tests/integration/fault_fmus), built once per session."""
+    return pythonfmu_fmu(Path(__file__).parent / "fault_fmus" / "fault_controller.py")
 
 
 def _fault_sweep(folder: Path, fmu_path: Callable[[str], Path], controller: Path, values: list[str],
@@ -182,41 +170,13 @@ def _fault_sweep(folder: Path, fmu_path: Callable[[str], Path], controller: Path
     return path
 
 
-def _cli(args: list[str], tmp: Path, **kw: Any) -> Any:
-    """``uuv-cosim ARGS`` in its own process with a private TMPDIR (to check that nothing is left in it)."""
-    import os
-    import subprocess
-    import sys
-
-    env = dict(os.environ, TMPDIR=str(tmp))
-    return subprocess.Popen([sys.executable, "-m", "orchestration.cli", *args], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, **kw)
-
-
-def _processes_with(marker: str) -> list[int]:
-    """Pids of live processes whose environment contains ``marker`` (our private TMPDIR)."""
-    import os
-
-    pids = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit() and int(entry) != os.getpid():
-            try:
-                env = Path(f"/proc/{entry}/environ").read_bytes()
-                state = Path(f"/proc/{entry}/status").read_text()
-            except OSError:
-                continue
-            if marker.encode() in env and "zombie" not in state:
-                pids.append(int(entry))
-    return pids
-
-
 def test_hung_and_crashed_runs_are_failed_rows_with_their_reason_and_the_sweep_goes_on(
         tmp_path: Path, fmu_path: Callable[[str], Path], fault_controller: Path) -> None:
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     sweep = _fault_sweep(tmp_path, fmu_path, fault_controller, ["none", "hang", "exit", "signal", "raise"],
                          timeout=15.0)
-    proc = _cli(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--no-progress", "--workers", "2"], tmp)
+    proc = start_cli(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--no-progress", "--workers", "2"], tmp)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 1, err  # some runs failed
     rows = {json.loads(line)["param:controller.fault"]: json.loads(line)
@@ -230,7 +190,7 @@ def test_hung_and_crashed_runs_are_failed_rows_with_their_reason_and_the_sweep_g
     assert all(r["status"] == "failed" for k, r in rows.items() if k != "none")
     # the workers never load an FMU: no pythonfmu teardown message, no traceback; nothing left behind
     assert "corrupted" not in err and "free()" not in err and "Traceback" not in err, err
-    assert list(tmp.iterdir()) == [] and _processes_with(str(tmp)) == []
+    assert list(tmp.iterdir()) == [] and processes_with(str(tmp)) == []
 
 
 def test_bad_variants_and_parameter_names_are_refused_before_any_worker_starts(
@@ -262,7 +222,7 @@ def test_an_interrupted_sweep_stops_cleanly_with_its_journal_intact(
                          fail_times=(0.5, 0.6, 0.7))
     journal = tmp_path / "out" / "runs.jsonl"
     args = ["sweep", str(sweep), "--out", str(tmp_path / "out"), "--no-progress", "--workers", "2"]
-    proc = _cli(args, tmp, start_new_session=True)
+    proc = start_cli(args, tmp, start_new_session=True)
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and not (journal.is_file() and len(journal.read_text().splitlines()) >= 3):
         time.sleep(0.2)
@@ -276,4 +236,4 @@ def test_an_interrupted_sweep_stops_cleanly_with_its_journal_intact(
     assert "sweep interrupted: 3 of 6 runs recorded" in err and "Traceback" not in err, err
     lines = journal.read_text().splitlines()
     assert [json.loads(line)["status"] for line in lines] == ["ok"] * 3
-    assert list(tmp.iterdir()) == [] and _processes_with(str(tmp)) == []
+    assert list(tmp.iterdir()) == [] and processes_with(str(tmp)) == []
