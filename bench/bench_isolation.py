@@ -1,103 +1,163 @@
-"""Cost of out-of-process hosting (orchestration.isolation): S1 isolated against in-process.
+"""Cost of out-of-process hosting (orchestration.isolation): S1 isolated against in-process (issue 12's measure).
 
-    .venv/bin/python bench/bench_isolation.py [--build DIR] [--stop S] [--repeat N]
+    .venv/bin/python bench/bench_isolation.py [--repeats N] [--write]
 
-Four runs of S1 (scenarios/s1_setpoint.toml, FMUs from ``--build``, default fmus/build) to
-``--stop`` seconds, each repeated ``--repeat`` times, interleaved (a loaded machine slows all
-alike), the best loop time kept (the stepping loop only: loading and initialisation excluded):
+The whole command ``uuv-cosim run scenarios/s1_setpoint.toml --no-plots`` (40 s, 4000 steps, five
+FMUs), every FMU in-process or each in a worker process of its own (``--isolate all``), under
+Gauss-Seidel and Jacobi; the isolated runs also with the placement policy switched off
+(``UUV_COSIM_PLACEMENT=off``: the scheduler spreads the processes over the CPUs). One warm-up
+round, then ``--repeats`` rounds interleaved (a loaded machine slows all alike); medians
+(min-max). Also the round trip of one isolated step + get of the Reference FMU (the cheapest)
+against the same calls in-process, µs.
 
-- Gauss-Seidel, every FMU in-process / every FMU isolated (``--isolate all``);
-- Jacobi, in-process / isolated (the isolated FMUs step in parallel: ``step_begin`` / ``step_end``).
-
-Also the round trip of one isolated call (step + get of the Reference FMU, the cheapest), against
-the same calls in-process. Goals (issue 12): isolation at most 1.5x in-process; parallel Jacobi
-isolated faster than in-process Jacobi. Prints a Markdown section.
+Goals (issue 12): isolation at most 1.5x in-process; Jacobi with isolated FMUs faster than
+in-process Jacobi. Prints the Markdown section; ``--write`` puts it in docs/benchmarks.md as
+``bench:speed-isolation`` (:func:`measure` and :func:`section` are what bench_speed.py can call).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
+import subprocess
 import sys
+import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
+S1 = ROOT / "scenarios" / "s1_setpoint.toml"
+CASES = {
+    # name: (algorithm, isolated, placement)
+    "gs in-process": ("gauss-seidel", False, "on"),
+    "gs isolated": ("gauss-seidel", True, "on"),
+    "gs isolated, placement off": ("gauss-seidel", True, "off"),
+    "jacobi in-process": ("jacobi", False, "on"),
+    "jacobi isolated": ("jacobi", True, "on"),
+    "jacobi isolated, placement off": ("jacobi", True, "off"),
+}
 
 
-def _scenario(build: Path, stop: float, algorithm: str):
-    from orchestration import load_scenario
-
-    sc = load_scenario(ROOT / "scenarios" / "s1_setpoint.toml", algorithm=algorithm)
-    for comp in sc.components.values():
-        comp.fmu = build / comp.fmu.name
-    sc.simulation.stop = stop
-    sc.metrics = []
-    return sc
+def _command() -> list[str]:
+    script = Path(sys.executable).parent / "uuv-cosim"
+    return [str(script)] if script.exists() else [sys.executable, "-c", "from orchestration.cli import entry; entry()"]
 
 
-def loop_time(build: Path, stop: float, algorithm: str, isolated: bool) -> float:
-    """Loop time of one S1 run, s."""
-    from orchestration import run
-    from orchestration.isolation import isolating_factory
+def whole_command(out: Path, algorithm: str, isolated: bool, placement: str) -> float:
+    """Wall time of one ``uuv-cosim run S1 --no-plots`` (s)."""
+    cmd = [*_command(), "run", str(S1), "--no-plots", "--no-progress", "--out", str(out), "--overwrite",
+           "--algorithm", algorithm, *(["--isolate", "all"] if isolated else [])]
+    env = dict(os.environ, UUV_COSIM_PLACEMENT=placement)
+    start = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {proc.stderr[-2000:]}")
+    return wall
 
-    result = run(_scenario(build, stop, algorithm), slave_factory=isolating_factory("all") if isolated else None)
-    assert result.ok, result.fault
-    return result.loop_time
 
+def round_trip(steps: int = 3000) -> dict[str, float]:
+    """µs per step + get of the Reference FMU: in-process, isolated (placed), isolated with placement off."""
+    import numpy as np
 
-def round_trip(build: Path, steps: int = 3000) -> tuple[float, float]:
-    """(in-process, isolated) µs per step + get of the Reference FMU."""
     from orchestration.interface import load_interface
-    from orchestration.isolation import IsolatedSlave
+    from orchestration.isolation import PLACEMENT_VARIABLE, IsolatedSlave
     from orchestration.slave import FMUSlave
 
-    fmu = build / "Reference.fmu"
+    fmu = ROOT / "fmus" / "build" / "Reference.fmu"
     itf = load_interface(fmu)
     outs = [itf.variables[n] for n in itf.names("output")]
-    res = []
-    for cls in (FMUSlave, IsolatedSlave):
+    res = {}
+    for key, cls, placement in (("in-process", FMUSlave, "on"), ("isolated", IsolatedSlave, "on"),
+                                ("isolated, placement off", IsolatedSlave, "off")):
+        os.environ[PLACEMENT_VARIABLE] = placement
         s = cls("reference", fmu, itf)
         out = np.zeros(len(outs))
         s.bind(outs, out, [], np.zeros(0))
         s.initialize([], 0.0, 1e9)
         s.exit_initialization()
+        s.step(0.0, 0.01)
+        s.get()
         t0 = time.perf_counter()
-        for k in range(steps):
+        for k in range(1, steps + 1):
             s.step(k * 0.01, 0.01)
             s.get()
-        res.append((time.perf_counter() - t0) / steps * 1e6)
+        res[key] = (time.perf_counter() - t0) / steps * 1e6
         s.close()
-    return res[0], res[1]
+    os.environ.pop(PLACEMENT_VARIABLE, None)
+    return res
+
+
+def measure(repeats: int = 3) -> dict[str, list[float]]:
+    """Whole-command wall times (s) of every case of :data:`CASES`, ``repeats`` interleaved rounds after a warm-up."""
+    samples: dict[str, list[float]] = {k: [] for k in CASES}
+    with tempfile.TemporaryDirectory(prefix="bench-isolation-") as d:
+        for rnd in range(repeats + 1):
+            for key, case in CASES.items():
+                wall = whole_command(Path(d) / key.replace(" ", "-").replace(",", ""), *case)
+                if rnd:
+                    samples[key].append(wall)
+    return samples
+
+
+def _spread(xs: Sequence[float]) -> str:
+    return f"{statistics.median(xs):.2f} ({min(xs):.2f}-{max(xs):.2f})"
+
+
+def section(samples: dict[str, list[float]], rt: dict[str, float] | None, load: tuple[str, str]) -> str:
+    """The Markdown section ``speed-isolation`` of docs/benchmarks.md."""
+    from _report import machine
+
+    med = {k: statistics.median(v) for k, v in samples.items()}
+    rows = ["| algorithm | FMUs | whole command, s | ratio to in-process |", "|---|---|---|---|"]
+    for key, xs in samples.items():
+        alg, where = key.split(" ", 1)
+        base = med[f"{alg} in-process"]
+        rows.append(f"| {'Gauss-Seidel' if alg == 'gs' else 'Jacobi'} | {where} | {_spread(xs)} | "
+                    f"{med[key] / base:.2f} |")
+    n = len(next(iter(samples.values())))
+    lines = [
+        "## Isolated FMUs (issue 12)",
+        "",
+        "`bench/bench_isolation.py`: `uuv-cosim run scenarios/s1_setpoint.toml --no-plots` with every FMU in-process "
+        f"or in a worker process of its own (`--isolate all`), medians (min-max) of {n} interleaved rounds after a "
+        "warm-up. Workers are forked from the master; from the first step the master and every worker run on the "
+        "master's CPU (the placement policy of `orchestration.isolation`; `placement off`: "
+        "`UUV_COSIM_PLACEMENT=off`, the scheduler spreads them). Under Jacobi the master starts the step of every "
+        "isolated FMU (`step_begin`) before awaiting any (`step_end`).",
+        f"Machine: {machine()}; load average {load[0]} at the start, {load[1]} at the end.",
+        "",
+        *rows,
+    ]
+    if rt:
+        lines += ["", "One step + get of the Reference FMU: " + ", ".join(f"{k} {v:.1f} µs" for k, v in rt.items())
+                  + "."]
+    return "\n".join(lines)
+
+
+def _load() -> str:
+    try:
+        return f"{os.getloadavg()[0]:.1f}"
+    except OSError:
+        return "unknown"
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--build", type=Path, default=ROOT / "fmus" / "build")
-    p.add_argument("--stop", type=float, default=10.0)
-    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--write", action="store_true", help="write the section into docs/benchmarks.md")
     args = p.parse_args(argv)
-    cases = [("gauss-seidel", False), ("gauss-seidel", True), ("jacobi", False), ("jacobi", True)]
-    best = dict.fromkeys(cases, float("inf"))
-    for _ in range(args.repeat):
-        for case in cases:
-            best[case] = min(best[case], loop_time(args.build, args.stop, *case))
-    rt_in, rt_iso = round_trip(args.build)
-    steps = round(args.stop / 0.01)
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"## Isolation (S1, {args.stop:g} s, {steps} steps; best of {args.repeat}; load average {load:.1f}, "
-          f"{os.cpu_count()} cores)\n")
-    print("| master | in-process loop, s | every FMU isolated, s | ratio |")
-    print("|---|---|---|---|")
-    for alg in ("gauss-seidel", "jacobi"):
-        a, b = best[(alg, False)], best[(alg, True)]
-        print(f"| {alg} | {a:.3f} | {b:.3f} | {b / a:.2f}x |")
-    print(f"\nJacobi isolated / Gauss-Seidel in-process: "
-          f"{best[('jacobi', True)] / best[('gauss-seidel', False)]:.2f}x")
-    print(f"\nOne isolated step + get (Reference FMU): {rt_iso:.1f} µs, in-process {rt_in:.1f} µs "
-          f"(round trip {rt_iso - rt_in:.1f} µs)")
+    load0 = _load()
+    samples = measure(args.repeats)
+    rt = round_trip()
+    body = section(samples, rt, (load0, _load()))
+    print(body, flush=True)
+    if args.write:
+        from _report import write_section
+
+        write_section("speed-isolation", body)
     return 0
 
 
