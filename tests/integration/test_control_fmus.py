@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
+from hand_loop import CONTROLLER_INPUTS, DHAT, MEASUREMENT, OMEGA, REF, STATE, XHAT, close, step_by_hand
 
 from components.closed_loop import simulate
 from components.disturbance import ChannelSpec, DisturbanceGenerator
@@ -29,19 +30,6 @@ pytestmark = pytest.mark.integration
 
 BOUND = 1e-9
 FMI2_ERROR = 3
-STATE = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
-MEASUREMENT = STATE[0:6]
-OMEGA = [f"omega[{i}]" for i in range(1, 5)]
-XHAT = [f"xhat[{i}]" for i in range(1, 13)]
-DHAT = [f"dhat[{i}]" for i in range(1, 7)]
-REF = [f"{g}[{i}]" for g in ("pos", "vel", "acc") for i in range(1, 5)]
-CONTROLLER_INPUTS = XHAT + DHAT + [f"ref_{n}" for n in REF]
-
-
-def close(a: np.ndarray, b: np.ndarray) -> float:
-    """Largest |a - b| / (1 + |b|)."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    return float(np.max(np.abs(a - b) / (1.0 + np.abs(b))))
 
 
 # ---------------------------------------------------------------- observer
@@ -377,11 +365,7 @@ def test_bad_parameter_fails_initialisation_naming_it(open_fmu, name: str, value
 def test_closed_loop_of_five_fmus_equals_the_component_loop(open_fmu) -> None:
     """5 s from rest near the origin to (1, 2, -3) m under S1-like disturbances, Gauss-Seidel by hand.
 
-    Order per step k (t_k -> t_k+1): plant (inputs: command and disturbance at t_k), disturbance, observer
-    (inputs: plant state at t_k+1 and omega_applied over the step), reference, MPC (inputs: estimate and
-    reference at t_k+1). This is the order the orchestrator's Gauss-Seidel master derives from the declared
-    dependencies, except that it steps the input-less Disturbance first (then the plant sees d(t_k+1)
-    over [t_k, t_k+1]); here it is stepped after the plant, as in closed_loop.simulate.
+    The order of closed_loop.simulate (hand_loop.step_by_hand: the Disturbance stepped after the plant).
     """
     h, duration = 0.01, 5.0
     n = round(duration / h)
@@ -406,34 +390,8 @@ def test_closed_loop_of_five_fmus_equals_the_component_loop(open_fmu) -> None:
     mpc = open_fmu("MPC", "mpc")
     mpc.initialize(real=dict(zip(CONTROLLER_INPUTS, obs.get(XHAT + DHAT) + ref.get(REF), strict=True)))
 
-    p_in = plant.vrs([*OMEGA, "force[1]", "force[2]", "force[3]", "torque[1]", "torque[2]", "torque[3]"])
-    p_out = plant.vrs([*MEASUREMENT, *(f"omega_applied[{i}]" for i in range(1, 5))])
-    p_state = plant.vrs(STATE)
-    d_out = dist.vrs(["force[1]", "force[2]", "force[3]", "torque[1]", "torque[2]", "torque[3]"])
-    o_in, o_out = obs.vrs(MEASUREMENT + OMEGA), obs.vrs(XHAT + DHAT)
-    r_out = ref.vrs(REF)
-    m_in, m_out = mpc.vrs(CONTROLLER_INPUTS), mpc.vrs(OMEGA)
-    x = np.empty((n + 1, 12))
-    est = np.empty((n + 1, 18))
-    applied = np.empty((n, 4))
-    x[0], est[0] = plant.fmu.getReal(p_state), obs.fmu.getReal(o_out)
-    command, disturbance = mpc.fmu.getReal(m_out), dist.fmu.getReal(d_out)
-    for k in range(n):
-        t = k * h
-        plant.fmu.setReal(p_in, list(command) + list(disturbance))
-        plant.fmu.doStep(t, h)
-        dist.fmu.doStep(t, h)
-        disturbance = dist.fmu.getReal(d_out)
-        measured = plant.fmu.getReal(p_out)
-        applied[k] = measured[6:10]
-        obs.fmu.setReal(o_in, measured)
-        obs.fmu.doStep(t, h)
-        ref.fmu.doStep(t, h)
-        estimate = obs.fmu.getReal(o_out)
-        mpc.fmu.setReal(m_in, list(estimate) + list(ref.fmu.getReal(r_out)))
-        mpc.fmu.doStep(t, h)
-        command = mpc.fmu.getReal(m_out)
-        x[k + 1], est[k + 1] = plant.fmu.getReal(p_state), estimate
+    loop = step_by_hand(plant, dist, obs, ref, mpc, n, h)
+    x, est, applied = loop.x, loop.estimate, loop.applied
 
     result = simulate(params, Mpc(params), ExtendedStateObserver(params), Setpoint(target=[1.0, 2.0, -3.0, 0.0]),
                       DisturbanceGenerator(channels), duration, h=h, x0=x0)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
+from hand_loop import CONTROLLER_INPUTS, DHAT, MEASUREMENT, OMEGA, REF, XHAT, close, step_by_hand
 
 from components.closed_loop import simulate
 from components.disturbance import ChannelSpec, DisturbanceGenerator
@@ -34,20 +35,7 @@ from components.reference import Reference, Setpoint, Waypoints
 pytestmark = pytest.mark.integration
 
 BOUND = 1e-9
-STATE = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
-MEASUREMENT = STATE[0:6]
-OMEGA = [f"omega[{i}]" for i in range(1, 5)]
-XHAT = [f"xhat[{i}]" for i in range(1, 13)]
-DHAT = [f"dhat[{i}]" for i in range(1, 7)]
-REF = [f"{g}[{i}]" for g in ("pos", "vel", "acc") for i in range(1, 5)]
-CONTROLLER_INPUTS = XHAT + DHAT + [f"ref_{n}" for n in REF]
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
-
-
-def close(a: np.ndarray, b: np.ndarray) -> float:
-    """Largest |a - b| / (1 + |b|)."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    return float(np.max(np.abs(a - b) / (1.0 + np.abs(b))))
 
 
 # the same trajectory as FMU start values and as the component. The FMUs evaluate it at t + h (doStep(t, h)),
@@ -104,32 +92,8 @@ def test_five_fmus_with_preview_equal_the_component_loop_with_the_reference(open
                              "boolean": {"preview": True}})
     mpc.initialize(**values)
 
-    p_in = plant.vrs([*OMEGA, "force[1]", "force[2]", "force[3]", "torque[1]", "torque[2]", "torque[3]"])
-    p_out = plant.vrs([*MEASUREMENT, *(f"omega_applied[{i}]" for i in range(1, 5))])
-    p_state = plant.vrs(STATE)
-    d_out = dist.vrs(["force[1]", "force[2]", "force[3]", "torque[1]", "torque[2]", "torque[3]"])
-    o_in, o_out = obs.vrs(MEASUREMENT + OMEGA), obs.vrs(XHAT + DHAT)
-    r_out = ref.vrs(REF)
-    m_in, m_out = mpc.vrs(CONTROLLER_INPUTS), mpc.vrs(OMEGA)
-    x = np.empty((n + 1, 12))
-    commands = np.empty((n + 1, 4))
-    x[0] = plant.fmu.getReal(p_state)
-    command, disturbance = mpc.fmu.getReal(m_out), dist.fmu.getReal(d_out)
-    commands[0] = command
-    for k in range(n):
-        t = k * h
-        plant.fmu.setReal(p_in, list(command) + list(disturbance))
-        plant.fmu.doStep(t, h)
-        dist.fmu.doStep(t, h)
-        disturbance = dist.fmu.getReal(d_out)
-        measured = plant.fmu.getReal(p_out)
-        obs.fmu.setReal(o_in, measured)
-        obs.fmu.doStep(t, h)
-        ref.fmu.doStep(t, h)
-        mpc.fmu.setReal(m_in, list(obs.fmu.getReal(o_out)) + list(ref.fmu.getReal(r_out)))
-        mpc.fmu.doStep(t, h)
-        command = mpc.fmu.getReal(m_out)
-        x[k + 1], commands[k + 1] = plant.fmu.getReal(p_state), command
+    loop = step_by_hand(plant, dist, obs, ref, mpc, n, h)
+    x, commands = loop.x, loop.command
     # the Reference's outputs are the MPC's description at the same times: no warning
     assert not [m for s, m in mpc.messages if s >= 1], mpc.messages
 
@@ -269,7 +233,7 @@ def test_shipped_preview_variants_give_the_mpc_the_reference_trajectory(fmu_path
 
 
 @pytest.mark.slow
-def test_preview_lowers_the_tracking_error_on_the_smooth_approach(fmu_paths, fmu_build_dir, tmp_path) -> None:
+def test_preview_lowers_the_tracking_error_on_the_smooth_approach(scenario_folder, tmp_path) -> None:
     """S1 tuned, 10 s minimum-jerk approach, 40 s, through the orchestrator: with preview and without.
 
     The component study (docs/control.md) measured 0.81 -> 0.53 cm whole-run RMS (ratio 0.65); the bound
@@ -278,11 +242,9 @@ def test_preview_lowers_the_tracking_error_on_the_smooth_approach(fmu_paths, fmu
     """
     from orchestration import load_scenario, run
 
-    for src in SCENARIOS.glob("s1_setpoint*.toml"):
-        (tmp_path / src.name).write_text(src.read_text().replace('"../fmus/build/', f'"{fmu_build_dir}/'))
     results = {}
     for variant in ("smooth", "smooth_preview"):
-        results[variant] = run(load_scenario(tmp_path / "s1_setpoint_tuned.toml", variant),
+        results[variant] = run(load_scenario(scenario_folder / "s1_setpoint_tuned.toml", variant),
                                out_dir=tmp_path / variant)
         assert results[variant].ok, results[variant].fault
     extrapolated, previewed = results["smooth"], results["smooth_preview"]
