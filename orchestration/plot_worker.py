@@ -35,6 +35,7 @@ __all__ = ["PlotWorker", "start", "started"]
 
 _CHUNK = 1 << 20
 _LENGTH = struct.Struct("<Q")
+_PIPE_SIZE = 1 << 20
 
 
 def _read_all(fd: int) -> bytes:
@@ -253,12 +254,29 @@ class PlotWorker:
             self._reap()
 
 
+def _enlarge(fd: int) -> None:
+    """Give the pipe of the jobs room for a figure's arrays (S1: ~0.6 MB), so that :meth:`PlotWorker.submit`
+    returns at once even while the worker is still preparing (Linux ``F_SETPIPE_SZ``; up to the system's
+    ``pipe-max-size``, 1 MiB by default; elsewhere the write waits for the worker to read)."""
+    import fcntl
+
+    setpipe = getattr(fcntl, "F_SETPIPE_SZ", None)
+    for size in (_PIPE_SIZE, _PIPE_SIZE // 4):
+        try:
+            if setpipe is not None:
+                fcntl.fcntl(fd, setpipe, size)
+            return
+        except OSError:  # above pipe-max-size, or the user's pipe quota: try smaller, else keep the default
+            continue
+
+
 def start() -> PlotWorker | None:
     """Fork the plotting process (None where ``fork`` is missing: the run draws its figures itself)."""
     if not hasattr(os, "fork"):
         return None
     jobs_r, jobs_w = os.pipe()
     reply_r, reply_w = os.pipe()
+    _enlarge(jobs_w)
     sys.stdout.flush()
     sys.stderr.flush()
     pid = os.fork()
