@@ -32,7 +32,15 @@ class ToolBase(Fmi2Slave):
         self._hosted = "logger" in kwargs
 
     def _register(self, port: Any, getter: Any, setter: Any) -> None:
-        """Register ``port`` (a :class:`fmus._ports.Port`) as a pythonfmu variable of value reference port.vr."""
+        """Register ``port`` (a :class:`fmus._ports.Port`) as a pythonfmu variable of value reference port.vr.
+
+        Not when hosted (instantiated by pythonfmu's C wrapper, at run time): the variables only serve
+        ``to_xml`` (the build) and pythonfmu's own get/set and FMU-state methods; the port base replaces
+        the get/set ones and the FMUs declare ``canGetAndSetFMUstate = false``. Building them cost ~20 µs
+        per port at every instantiation (4.5 ms for the MPC's 199 ports; issue 13).
+        """
+        if self._hosted:
+            return
         if port.causality == "parameter":
             variability = Fmi2Variability.fixed
         else:
