@@ -8,12 +8,27 @@ it with ``FMUSlave``. The FMI calls and their order are the in-process ones, so 
 bit for bit.
 
 Transport: the values travel through shared memory (a ``memfd`` mapped by both processes,
-float64 ``[inputs | outputs]``); commands and replies through a Unix socket. Per step one round
-trip: :meth:`~IsolatedSlave.set` only copies the inputs into the shared buffer, :meth:`step`
-sends "set the inputs, ``doStep``, get the outputs" and awaits the reply (the step's result, as
-the master needs it at once), :meth:`get` copies the outputs out. A master may instead call
-:meth:`~IsolatedSlave.step_begin` on every due component and then
-:meth:`~IsolatedSlave.step_end`, so that isolated FMUs step in parallel (Jacobi).
+float64 ``[inputs | outputs]``); commands and replies through a Unix socket, framed messages of
+:class:`~orchestration.isolation_worker.Channel` (struct-packed bytes on the hot path, pickles only
+for the slow calls). Per step one round trip: :meth:`~IsolatedSlave.set` only copies the inputs
+into the shared buffer, :meth:`step` sends "set the inputs, ``doStep``, get the outputs" and awaits
+the reply (the step's result, as the master needs it at once), :meth:`get` copies the outputs
+out. A master may instead call :meth:`~IsolatedSlave.step_begin` on every due component and then
+:meth:`~IsolatedSlave.step_end`, so that isolated FMUs step in parallel (Jacobi). The replies to
+loading, instantiation/initialisation and its exit are awaited with the next call, so that the
+workers of a run load and instantiate their FMUs in parallel (a fault there is raised by that
+next call, named as the call that failed).
+
+Worker start: forked from the master (a few ms: the master's interpreter, modules and numpy are
+already there; the child keeps only its socket, runs in a session of its own, never runs the
+master's cleanups or finalizers and ends with ``os._exit``). A new interpreter (~0.15 s) is started
+instead when the master runs more than one Python thread (a lock held by another thread could
+never be released in the child), when ``python`` is given, or with ``UUV_COSIM_WORKER_START=exec``.
+
+Placement (:class:`_Group`): from a run's first step the master and every worker run on one CPU,
+the master's (a round trip is then a local context switch instead of a cross-CPU wake-up, which
+costs tens of µs in a virtual machine); the master's CPU mask is restored when the last isolated
+slave closes; ``UUV_COSIM_PLACEMENT=off`` leaves the masks to the scheduler.
 
 Faults. A worker that ends (a signal, an exit status: a crash in native code, ``os._exit``) is an
 :class:`IsolatedProcessError` naming the component, the FMI call, the simulation time and the

@@ -1,11 +1,12 @@
-"""Worker process of an isolated FMU: :func:`main` with the descriptor ``FD`` of its socket.
+"""Worker process of an isolated FMU: :func:`forked_main` (forked from the master) or :func:`main` (a new interpreter).
 
-Started by :class:`orchestration.isolation.IsolatedSlave`, never by hand. ``FD`` is this end of a
-Unix socket pair (a :class:`multiprocessing.connection.Connection`). The worker hosts one FMU with
+Started by :class:`orchestration.isolation.IsolatedSlave`, never by hand, with its end of a Unix
+socket pair (for :func:`main`: its descriptor ``FD`` on the command line). Messages are framed by
+:class:`Channel` (a 4-byte length, then the bytes). The worker hosts one FMU with
 :class:`orchestration.slave.FMUSlave` and serves the parent's commands, one reply per command:
 
-- pickled tuples ``(name, *args)`` for the slow calls: ``load``, ``bind`` (followed by the file
-  descriptor of the shared value buffer, sent with ``SCM_RIGHTS``), ``initialize``,
+- pickled tuples ``(name, *args)`` for the slow calls: ``load``, ``bind`` (the file descriptor
+  of the shared value buffer comes with it, ``SCM_RIGHTS``), ``initialize``,
   ``exit_initialization``, ``set_values``, ``get_values``, ``state``, ``close``;
 - the hot path, packed bytes ``op, dirty, t, h`` (:data:`HOT`): ``STEP`` is set the inputs (when
   ``dirty``), ``doStep(t, h)``, get the outputs, all in one round trip, replied with the step's
@@ -19,7 +20,8 @@ Replies: ``b"\\x00"`` (done) or ``b"\\x01"`` + a pickled description of the exce
 parent turns back into the same exception (:func:`describe_exception`).
 
 The worker ignores SIGINT (the parent decides what an interrupt means), dies with its parent
-(``PR_SET_PDEATHSIG``) and, after closing its FMU, ends with the exit policy of the command line
+(``PR_SET_PDEATHSIG``) and, after closing its FMU, ends: a forked worker with ``os._exit`` (never
+the master's cleanups), a new interpreter with the exit policy of the command line
 (:func:`orchestration.process_exit.exit_process`: pythonfmu 0.7's interpreter teardown can abort
 after failed FMU calls).
 """
