@@ -5,17 +5,22 @@
 - :func:`run_cli` / :func:`start_cli`: ``uuv-cosim ARGS`` in its own process, as a user runs it,
   optionally with a private ``TMPDIR`` (to check that nothing is left in it); :func:`error_lines`
   picks its ``error:`` lines; :func:`processes_with` finds processes still holding that ``TMPDIR``.
+- :func:`read_csv` / :func:`read_signals`: a results CSV (``signals.csv``: a header of names, quoted where
+  needed, then rows of numbers) as its names and rows, or as name -> column.
 - :func:`set_ports`: set an FMU adapter's ports by name, through its FMI setters (unit tests of ``fmus/``).
 """
 
 from __future__ import annotations
 
+import csv
 import os
 import subprocess
 import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -91,6 +96,19 @@ def processes_with(marker: str) -> list[int]:
             if marker.encode() in env and "zombie" not in state.lower():
                 pids.append(int(entry))
     return pids
+
+
+def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    """The names of a results CSV's header (read as CSV: quoted names kept whole) and its rows, 2-D."""
+    with open(path, newline="") as f:
+        names = next(csv.reader(f))
+    return names, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+def read_signals(path: Path) -> dict[str, np.ndarray]:
+    """A results CSV as name -> column."""
+    names, rows = read_csv(path)
+    return {name: rows[:, j] for j, name in enumerate(names)}
 
 
 def set_ports(slave: Any, **values: float | str | bool | int) -> None:

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import write_scenarios
+from helpers import read_signals, write_scenarios
 
 pytestmark = pytest.mark.integration
 
@@ -94,8 +94,7 @@ class Run:
 
     def signals(self) -> dict[str, np.ndarray]:
         """signals.csv, column name -> array."""
-        data = np.genfromtxt(self.out / "signals.csv", delimiter=",", names=True, deletechars="")
-        return {name: data[name] for name in data.dtype.names}
+        return read_signals(self.out / "signals.csv")
 
     def manifest(self) -> dict:
         return json.loads((self.out / "manifest.json").read_text())

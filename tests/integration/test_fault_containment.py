@@ -9,7 +9,6 @@ in-process too.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -18,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import error_lines, processes_with, run_cli, start_cli
+from helpers import error_lines, processes_with, read_csv, run_cli, start_cli
 
 from orchestration import load_scenario, run
 from orchestration.errors import FMUCallError, NonFiniteOutputError
@@ -45,12 +44,6 @@ def _s1(s1_file: Path, fault_fmu: Path | None = None, fault: str = "none", stop:
         sc.simulation.stop = stop
         sc.metrics = []
     return sc
-
-
-def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
-    with path.open() as fh:
-        header = next(csv.reader(fh))
-    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
 
 # ---------------------------------------------------------------------------------------- bit for bit
@@ -92,7 +85,7 @@ def _check_partial(result, out: Path) -> None:
     """Results up to the start of the failed step (t = 1 s) are kept, in memory and on disk."""
     assert result.status == "fault" and result.steps_done == 100
     assert result.time[-1] == pytest.approx(1.0) and result.time.size == 101
-    header, data = _read_csv(out / "signals.csv")
+    header, data = read_csv(out / "signals.csv")
     assert data.shape == (101, len(header)) and data[-1, 0] == pytest.approx(1.0)
     np.testing.assert_array_equal(data[:, header.index("plant.z")], result["plant.z"])
     # the hover command was applied until the fault
@@ -203,7 +196,7 @@ def test_cli_isolated_process_faults_end_with_a_message_partial_results_and_noth
     assert status == 1, err
     assert error_lines(err) == [f"error: component 'controller': {PROCESS[fault]}"], err
     assert "Traceback" not in err
-    _, data = _read_csv(out / "signals.csv")
+    _, data = read_csv(out / "signals.csv")
     assert data.shape[0] == 101 and data[-1, 0] == pytest.approx(1.0)
     assert json.loads((out / "manifest.json").read_text())["status"] == "fault"
     assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
@@ -272,7 +265,7 @@ def test_cli_sigterm_writes_partial_results_and_leaves_nothing(s1_file: Path, tm
     assert len(error_lines(err)) == 1 and error_lines(err)[0].startswith("error: interrupted (SIGTERM) at t="), err
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "interrupted"
-    _, data = _read_csv(out / "signals.csv")
+    _, data = read_csv(out / "signals.csv")
     assert 1 < data.shape[0] < 4001 and data.shape[0] == manifest["simulation"]["steps_done"] + 1
     assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
 
@@ -322,7 +315,7 @@ def test_cli_a_used_folder_is_refused_and_overwrite_leaves_only_the_new_run(
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "fault"
     # the earlier run's 201 rows are gone: the CSV is the failed run's own (up to t = 1 s)
-    assert _read_csv(out / "signals.csv")[1].shape[0] == 101
+    assert read_csv(out / "signals.csv")[1].shape[0] == 101
     # report.html is written after the manifest
     assert sorted(p.name for p in out.iterdir()) == sorted([*manifest["files"], "my_notes.txt", "report.html"])
 

@@ -19,14 +19,13 @@ stiff dynamics).
 
 from __future__ import annotations
 
-import csv
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import run_cli
+from helpers import read_signals, run_cli
 
 pytestmark = [pytest.mark.integration, pytest.mark.system_packages("libatomic1", "libtbb12")]
 
@@ -47,13 +46,6 @@ CASES = {
 }
 
 
-def _read(path: Path) -> dict[str, np.ndarray]:
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    data = np.array([[float(x) for x in row] for row in rows[1:]])
-    return {name: data[:, i] for i, name in enumerate(rows[0])}
-
-
 @pytest.fixture(scope="module", params=list(CASES))
 def runs(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory):
     config, reference, h, stop, tol = CASES[request.param]
@@ -61,13 +53,13 @@ def runs(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactor
     ours = run_cli(["run", str(config), "--stop", repr(stop), "--out", str(out / "ours"), "--no-progress"], cwd=out,
                    timeout=600)
     assert ours.returncode == 0, ours.stderr
-    mine = _read(out / "ours" / "signals.csv")
+    mine = read_signals(out / "ours" / "signals.csv")
     names = [n for n in mine if n != "time"]
     theirs = subprocess.run([sys.executable, str(RUNNERS / "run_libcosim.py"), str(reference), repr(h), repr(stop),
                              str(out / "libcosim.csv"), *names], capture_output=True, text=True, cwd=out,
                             timeout=600, check=False)
     assert theirs.returncode == 0, theirs.stderr
-    return mine, _read(out / "libcosim.csv"), names, h, stop, tol, ours.stdout + ours.stderr
+    return mine, read_signals(out / "libcosim.csv"), names, h, stop, tol, ours.stdout + ours.stderr
 
 
 def test_runs_as_shipped_under_jacobi(runs) -> None:

@@ -35,7 +35,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
-from helpers import run_cli
+from helpers import read_csv, run_cli
 
 pytestmark = [pytest.mark.integration, pytest.mark.system_packages("gcc", "libc6-dev")]
 
@@ -209,8 +209,8 @@ def _cli_run(scenario: Path, out: Path, *args: str) -> tuple[dict[str, float], n
     res = run_cli(["run", str(scenario), "--out", str(out), *args], cwd=ROOT, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     metrics = {k: v["value"] for k, v in json.loads((out / "metrics.json").read_text())["metrics"].items()}
-    names = (out / "signals.csv").read_text().splitlines()[0].split(",")
-    return metrics, np.loadtxt(out / "signals.csv", delimiter=",", skiprows=1), names
+    names, rows = read_csv(out / "signals.csv")
+    return metrics, rows, names
 
 
 @pytest.fixture(scope="module")

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import read_csv
 
 from orchestration import RunResult, load_scenario, run
 from orchestration.report import decimate, write_report
@@ -33,12 +34,6 @@ return Array.from(document.querySelectorAll('.js-plotly-plot')).map(gd => [gd.id
     t.name, t.type, (t.type === 'scatter3d' ? t.z : t.y).length, t.x0, t.dx,
     t.type === 'scatter3d' || gd.data[t.index].x !== undefined ? plain(t.x) : null, plain(t.y), plain(t.z)])]);
 """
-
-
-def _csv(folder: Path) -> tuple[list[str], np.ndarray]:
-    with open(folder / "signals.csv") as f:
-        names = f.readline().strip().split(",")
-    return names, np.loadtxt(folder / "signals.csv", delimiter=",", skiprows=1, ndmin=2)
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +123,7 @@ def test_report_renders_offline_with_every_signal_trajectory_and_metric(s1_runs,
         "return !!(s && s.glplot && s.glplot.gl && !s.glplot.contextLost && s.glplot.canvas.width > 0"
         " && s.glplot.objects.length >= 2);")
 
-    names, table = _csv(out)
+    names, table = read_csv(out / "signals.csv")
     t = table[:, 0]
     traces = _signal_traces(plots)
     assert sorted(traces) == sorted(names[1:])  # every recorded signal, once
@@ -205,7 +200,7 @@ def test_compare_overlays_the_variants_decimated_from_their_folders(s1_runs, bro
     plots, log = _open(browser, report)
     assert not _errors(log), _errors(log)
     traces = _signal_traces(plots)
-    runs = {"eso_mpc": _csv(base_dir), "baseline": _csv(baseline_dir)}
+    runs = {"eso_mpc": read_csv(base_dir / "signals.csv"), "baseline": read_csv(baseline_dir / "signals.csv")}
     assert set(traces) == {f"{label}: {name}" for label, (names, _) in runs.items() for name in names[1:]}
     for label, (names, table) in runs.items():
         t = table[:, 0]
