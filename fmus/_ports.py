@@ -47,6 +47,8 @@ from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
 
+_isfinite = math.isfinite
+
 if getattr(sys.modules[__package__], "FMI_VERSION", "2.0") == "3.0":
     from ._fmi3 import FMI_VERSION, ToolBase
 else:
@@ -182,6 +184,7 @@ class PortSlave(ToolBase):
         self.failure: str | None = None
         self._in = slice(0, 0)
         self._inputs = self.real_values
+        self._input_view = memoryview(self._inputs)
         self._feedthrough = False
         self._plans: dict[tuple[int, ...], tuple[slice | np.ndarray, frozenset[int]]] = {}
         """Value references of a batched get/set -> (index into :attr:`real_values`, fixed parameters among them)."""
@@ -300,6 +303,7 @@ class PortSlave(ToolBase):
             raise ValueError(f"{type(self).__name__}: Real inputs must be declared contiguously")
         self._in = slice(inputs[0], inputs[-1] + 1) if inputs else slice(0, 0)
         self._inputs = self.real_values[self._in]
+        self._input_view = memoryview(self._inputs)  # summed by doStep's check: no list built
         self._parameter_vrs = frozenset(p.value_reference for p in self.ports if p.causality == PARAMETER)
         self._feedthrough = any(p.output_deps for p in self.ports if p.causality == OUTPUT)
         self._after_seal()
@@ -362,7 +366,7 @@ class PortSlave(ToolBase):
             self.log(f"{type(self).__name__}: cannot step, {reason}", status=Status.error)
             return False
         # a sum of the inputs is finite if every input is (and non-finite if one is, or on overflow)
-        if not math.isfinite(sum(self._inputs.tolist())) and (bad := self._non_finite_input()) is not None:
+        if not _isfinite(sum(self._input_view)) and (bad := self._non_finite_input()) is not None:
             value = float(self.real_values[bad.slot])
             self.log(
                 f"{type(self).__name__}: input {bad.name} = {value!r} at t = {current_time!r} s "

@@ -421,6 +421,7 @@ class FMUSlave:
         self._writes: tuple[_Group, ...] = ()
         self._out = np.empty(0)
         self._out_list: Callable[[], list] | None = None
+        self._out_view: memoryview | None = None
         self._read_names: list[str] = []
         self._step_flags = (c_bool(), c_bool(), c_bool(), c_double())
         self._step_flags_refs = tuple(byref(x) for x in self._step_flags)
@@ -600,10 +601,12 @@ class FMUSlave:
         # the finite check covers the float64 slots (the 64-bit integers, put last by the master, hold bits)
         floats = [i for i, v in enumerate(reads) if value_dtype(self.api.version, v.type) == _FLOAT64]
         self._floats = np.asarray(floats, dtype=np.intp)
+        self._out_view = None
         if not check_finite or not floats:
             self._out_list = None
         elif floats == list(range(len(floats))):
-            self._out_list = out[:len(floats)].tolist
+            self._out_list = None
+            self._out_view = out[:len(floats)].data  # a memoryview, summed in place: no list built
         else:
             self._out_list = lambda: out.take(self._floats).tolist()
         self._reads = self._groups(reads, "Get", out)
@@ -654,7 +657,11 @@ class FMUSlave:
         except Exception as exc:
             raise self._fail(self._reads[0].call, exc) from exc
         # a sum of floats is finite unless a term is NaN/Inf (an overflow is re-checked exactly)
-        if self._out_list is not None and not _isfinite(sum(self._out_list())):
+        view = self._out_view
+        if view is not None:
+            if not _isfinite(sum(view)):
+                self._non_finite()
+        elif self._out_list is not None and not _isfinite(sum(self._out_list())):
             self._non_finite()
 
     def _get_groups(self) -> None:
