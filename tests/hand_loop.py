@@ -1,12 +1,11 @@
 """The S1 loop of five FMUs (plant, disturbance, observer, reference, MPC) stepped by hand, for the tests
 that compare it with the component loop (``components.closed_loop.simulate``).
 
-The port names are those of DESIGN.md section 5. :func:`step_by_hand` runs Gauss-Seidel in the order of
-``closed_loop.simulate``, per step k (t_k -> t_k+1): plant (inputs: command and disturbance at t_k),
-disturbance, observer (inputs: plant state at t_k+1 and omega_applied over the step), reference, MPC
-(inputs: estimate and reference at t_k+1). The orchestrator's Gauss-Seidel master derives the same order
-from the declared dependencies, except that it steps the input-less Disturbance first (then the plant sees
-d(t_k+1) over [t_k, t_k+1]).
+:func:`step_by_hand` runs Gauss-Seidel in the order of ``closed_loop.simulate``, per step k
+(t_k -> t_k+1): plant (inputs: command and disturbance at t_k), disturbance, observer (inputs: plant
+state at t_k+1 and omega_applied over the step), reference, MPC (inputs: estimate and reference at
+t_k+1). The orchestrator's Gauss-Seidel master derives the same order from the declared dependencies,
+except that it steps the input-less Disturbance first (then the plant sees d(t_k+1) over [t_k, t_k+1]).
 """
 
 from __future__ import annotations
@@ -15,15 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-STATE = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
-MEASUREMENT = STATE[0:6]
-OMEGA = [f"omega[{i}]" for i in range(1, 5)]
-XHAT = [f"xhat[{i}]" for i in range(1, 13)]
-DHAT = [f"dhat[{i}]" for i in range(1, 7)]
-REF = [f"{g}[{i}]" for g in ("pos", "vel", "acc") for i in range(1, 5)]
-CONTROLLER_INPUTS = XHAT + DHAT + [f"ref_{n}" for n in REF]
-DISTURBANCE = ["force[1]", "force[2]", "force[3]", "torque[1]", "torque[2]", "torque[3]"]
+from helpers import CONTROLLER_INPUTS, DHAT, DISTURBANCE, MEASUREMENT, OMEGA, REF, STATE, XHAT
 
 
 def close(a: np.ndarray, b: np.ndarray) -> float:

@@ -7,6 +7,8 @@
   picks its ``error:`` lines; :func:`processes_with` finds processes still holding that ``TMPDIR``.
 - :func:`read_csv` / :func:`read_signals`: a results CSV (``signals.csv``: a header of names, quoted where
   needed, then rows of numbers) as its names and rows, or as name -> column.
+- The port names of DESIGN.md sections 1 and 5 (``STATE`` in its order, ``MEASUREMENT``, ``OMEGA``,
+  ``XHAT``, ``DHAT``, ``REF``, ``CONTROLLER_INPUTS``, ``DISTURBANCE``), stated once for the tests.
 - :func:`set_ports`: set an FMU adapter's ports by name, through its FMI setters (unit tests of ``fmus/``).
 """
 
@@ -24,6 +26,15 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
+
+STATE = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
+MEASUREMENT = STATE[0:6]
+OMEGA = [f"omega[{i}]" for i in range(1, 5)]
+XHAT = [f"xhat[{i}]" for i in range(1, 13)]
+DHAT = [f"dhat[{i}]" for i in range(1, 7)]
+REF = [f"{g}[{i}]" for g in ("pos", "vel", "acc") for i in range(1, 5)]
+CONTROLLER_INPUTS = XHAT + DHAT + [f"ref_{n}" for n in REF]
+DISTURBANCE = ["force[1]", "force[2]", "force[3]", "torque[1]", "torque[2]", "torque[3]"]
 
 
 def write_scenarios(folder: Path, build_dir: Path, pattern: str = "*.toml") -> Path:

@@ -38,14 +38,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import read_signals, write_scenarios
+from helpers import STATE, read_signals, write_scenarios
 
 pytestmark = pytest.mark.integration
 
 SOURCES = Path(__file__).parent / "contract_fmus"
 MODELS = {"plant": "IndependentPlant", "observer": "IndependentObserver", "controller": "IndependentController"}
 OURS = ("UUVPlant", "Disturbance", "Observer", "Reference", "MPC")
-STATE = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 S1_TARGET = np.array([1.0, 2.0, -3.0])
 # S3 physics for the substitute plant (its own parameter names; the scenario's are dropped on replacement)
 S3_PLANT = ("--set", "plant.hydro=true", "--set", "plant.current[1:3]=[0.1, -0.05, 0.0]")

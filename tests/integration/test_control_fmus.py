@@ -16,7 +16,8 @@ import math
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
-from hand_loop import CONTROLLER_INPUTS, DHAT, MEASUREMENT, OMEGA, REF, STATE, XHAT, close, step_by_hand
+from hand_loop import close, step_by_hand
+from helpers import CONTROLLER_INPUTS, DHAT, MEASUREMENT, OMEGA, REF, STATE, XHAT
 
 from components.closed_loop import simulate
 from components.disturbance import ChannelSpec, DisturbanceGenerator

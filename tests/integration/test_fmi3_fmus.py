@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import SCENARIOS, write_scenarios
+from helpers import SCENARIOS, STATE, write_scenarios
 
 from components.disturbance import ChannelSpec, DisturbanceGenerator
 from components.integrators import PlantSimulator
@@ -37,7 +37,6 @@ S1_COMPONENTS = {"plant": "UUVPlant", "disturbance": "Disturbance", "observer": 
 """The components of scenarios/s1_setpoint.toml and their FMUs."""
 WALL_CLOCK = ("controller.solve_time", "controller.wall_time")
 """Recorded signals that measure the machine, not the model."""
-STATE = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
 FMI3_ERROR = 3
 TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 

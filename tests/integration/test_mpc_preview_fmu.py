@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
-from hand_loop import CONTROLLER_INPUTS, DHAT, MEASUREMENT, OMEGA, REF, XHAT, close, step_by_hand
+from hand_loop import close, step_by_hand
+from helpers import CONTROLLER_INPUTS, DHAT, MEASUREMENT, OMEGA, REF, XHAT
 
 from components.closed_loop import simulate
 from components.disturbance import ChannelSpec, DisturbanceGenerator

@@ -35,13 +35,12 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
-from helpers import read_csv, run_cli
+from helpers import STATE, read_csv, run_cli
 
 pytestmark = [pytest.mark.integration, pytest.mark.system_packages("gcc", "libc6-dev")]
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
-STATE = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
 INPUTS = [f"omega[{i}]" for i in range(1, 5)] + [f"force[{i}]" for i in range(1, 4)] + \
     [f"torque[{i}]" for i in range(1, 4)]
 OUTPUTS = STATE + [f"omega_applied[{i}]" for i in range(1, 5)]

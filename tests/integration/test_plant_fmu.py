@@ -18,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import STATE
 
 from components.integrators import PlantSimulator
 from components.params import HydroParams, vehicle_params
 
 pytestmark = pytest.mark.integration
 
-STATE = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
 INPUTS = [f"omega[{i}]" for i in range(1, 5)] + [f"force[{i}]" for i in range(1, 4)] + \
          [f"torque[{i}]" for i in range(1, 4)]
 OUTPUTS = STATE + [f"omega_applied[{i}]" for i in range(1, 5)]

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import set_ports
+from helpers import CONTROLLER_INPUTS, DHAT, MEASUREMENT, OMEGA, XHAT, set_ports
 from pythonfmu.enums import Fmi2Status
 
 from components.mpc import Mpc
@@ -20,12 +20,6 @@ from fmus.mpc import MPC
 from fmus.observer import Observer
 from fmus.pid import PID
 from fmus.reference import Reference
-
-MEASUREMENT = ["x", "y", "z", "phi", "theta", "psi"]
-OMEGA = [f"omega[{i}]" for i in range(1, 5)]
-XHAT = [f"xhat[{i}]" for i in range(1, 13)]
-DHAT = [f"dhat[{i}]" for i in range(1, 7)]
-CONTROLLER_INPUTS = XHAT + DHAT + [f"ref_{g}[{i}]" for g in ("pos", "vel", "acc") for i in range(1, 5)]
 
 
 def _set_vector(slave: _ports.PortSlave, names: list[str], values: np.ndarray) -> None:

@@ -13,7 +13,7 @@ from xml.etree.ElementTree import Element
 
 import numpy as np
 import pytest
-from helpers import set_ports
+from helpers import STATE, set_ports
 from pythonfmu.enums import Fmi2Status
 
 import components
@@ -34,7 +34,6 @@ def _errors(slave: _ports.PortSlave) -> list[str]:
     return [m.msg for m in slave.log_queue if m.status >= Fmi2Status.error]
 
 
-STATE = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
 INPUTS = [f"omega[{i}]" for i in range(1, 5)] + [f"force[{i}]" for i in range(1, 4)] + \
          [f"torque[{i}]" for i in range(1, 4)]
 
