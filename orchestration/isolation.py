@@ -68,7 +68,7 @@ import numpy as np
 
 from . import errors as _errors
 from .errors import FMUCallError, SimulationFault
-from .isolation_worker import GET_FAILED, HOT, OK, OP_GET, OP_STEP, SLOW, STEP_REPLY, Channel
+from .isolation_worker import GET_FAILED, HOT, HOT_FRAME, OK, OP_GET, OP_STEP, SLOW, STEP_FRAME, STEP_REPLY, Channel
 from .scenario import ISOLATION_MODES
 from .signals import signal_name
 from .system import FMUInterface, StartValue, Variable
@@ -440,7 +440,27 @@ class IsolatedSlave:
         Returns True when the FMU asks to end the simulation (as :meth:`FMUSlave.step`). The
         outputs read with the step are copied into ``out`` by :meth:`get` (no second round trip).
         """
-        self.step_begin(t, h)
+        if (self._pending is not None or self._deferred is not None or self._dead is not None or self._closed
+                or self.timeout is not None or not _GROUP.placed):
+            self.step_begin(t, h)
+            return self.step_end()
+        # the usual step, inline: one packed command, one read of the 14-byte reply (~2 µs less than the general path)
+        self.time = t
+        conn = self._conn
+        try:
+            conn.sock.sendall(HOT_FRAME.pack(HOT.size, OP_STEP, self._dirty, t, h))
+            self._dirty = False
+            reply = conn.sock.recv(STEP_FRAME.size)
+        except OSError as exc:
+            raise self._died(self._step_call, t) from exc
+        if len(reply) == STEP_FRAME.size:
+            n, ok, end, time = STEP_FRAME.unpack(reply)
+            if n == STEP_FRAME.size - 4 and ok == OK:
+                self.time = time
+                self._fresh = True
+                return bool(end)
+        conn._rest = reply  # anything else (an error, a failed get, the end, a part): the general path reads it
+        self._pending = (self._step_call, t)
         return self.step_end()
 
     def step_begin(self, t: float, h: float) -> None:

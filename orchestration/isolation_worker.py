@@ -68,8 +68,12 @@ def _die_with_parent() -> None:
         pass
 
 
-FRAME = struct.Struct("!i")
+FRAME = struct.Struct("<i")
 """Length prefix of every message on the socket (bytes that follow)."""
+HOT_FRAME = struct.Struct("<iBBdd")
+"""A hot-path command with its length prefix (:data:`FRAME` + :data:`HOT`), packed in one call."""
+STEP_FRAME = struct.Struct("<icBd")
+"""The reply to a step that went well, with its length prefix (:data:`FRAME` + ``OK`` + :data:`STEP_REPLY`)."""
 _CHUNK = 1 << 16
 
 
@@ -179,7 +183,7 @@ class _Worker:
     def serve(self) -> None:
         """Answer commands until ``close`` or the end of the connection."""
         conn = self.conn
-        recv, send = conn.recv, conn.send
+        recv, send, sendall = conn.recv, conn.send, conn.sock.sendall
         unpack = HOT.unpack
         while True:
             try:
@@ -204,7 +208,7 @@ class _Worker:
                     except BaseException as exc:  # the step succeeded: the get's error belongs to get()
                         send(GET_FAILED + done + pickle.dumps(describe_exception(exc)))
                         continue
-                    send(OK + done)
+                    sendall(STEP_FRAME.pack(STEP_FRAME.size - 4, OK, bool(end), slave.time))
                     continue
                 name, *args = pickle.loads(msg[1:])
                 if name == "close":
