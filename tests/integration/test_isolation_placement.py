@@ -124,3 +124,32 @@ def test_workers_are_forked_or_new_interpreters_with_equal_results(s1_file: Path
     assert all(b"from orchestration.isolation_worker import main" in cmd for cmd in commands["exec"])
     _assert_equal(results["fork"], results["exec"])
     assert survivor.is_dir()
+
+
+@pytest.fixture(scope="module")
+def fault_controller(pythonfmu_fmu: Any) -> Path:
+    """FaultController.fmu (tests/integration/fault_fmus), built once per session with pythonfmu."""
+    return pythonfmu_fmu(Path(__file__).parent / "fault_fmus" / "fault_controller.py")
+
+
+@pytest.mark.parametrize("fault", ["discard", "raise", "nan", "exit", "signal"])
+def test_a_fault_on_the_inline_step_is_the_fault_of_the_general_path(s1_file: Path, fault_controller: Path,
+                                                                     fault: str) -> None:
+    """Without a call limit a step takes the inline path of IsolatedSlave.step; with one, the general path
+    (poll, then read): the fault, its message and the results up to it are the same."""
+    results = {}
+    for limit in (None, 60.0):
+        sc = load_scenario(s1_file, replace={"controller": fault_controller},
+                           set_values={"controller.fault": fault, "controller.fail_time": 0.5})
+        sc.simulation.stop = STOP
+        sc.metrics = []
+        results[limit] = run(sc, slave_factory=isolating_factory(["controller"], default_timeout=limit))
+        assert live_workers() == []
+    inline, general = results[None], results[60.0]
+    assert inline.status == general.status == "fault"
+    assert type(inline.fault) is type(general.fault) and str(inline.fault) == str(general.fault)
+    assert str(inline.fault).startswith("component 'controller': ") and "t=0.5 s" in str(inline.fault)
+    assert inline.steps_done == general.steps_done == 50
+    differ = [n for n in inline.signals if n != "controller.solve_time"
+              and not np.array_equal(inline[n], general[n], equal_nan=True)]
+    assert differ == []
