@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import struct
 import sys
 from dataclasses import dataclass
 from enum import IntEnum
@@ -191,8 +192,9 @@ class PortSlave(ToolBase):
         self._get_memo: tuple[list[int] | None, Any] = (None, None)
         self._set_memo: tuple[list[int] | None, Any] = (None, None)
         """The last list of value references of get_real / set_real (a host repeats the same list every step)
-        and its index: one list comparison instead of a look-up. set_real's only once initialised, for lists
-        without fixed parameters (the others take the checked path every time)."""
+        and its reader / writer (:meth:`_reader`, :meth:`_writer`): one list comparison instead of a look-up.
+        set_real's only once initialised, for lists without fixed parameters (the others take the checked
+        path every time)."""
         self._kind_memo: dict[str, list[int]] = {}
         """Per type (Integer, Boolean, String): the last list of value references found of that type."""
 
@@ -433,7 +435,7 @@ class PortSlave(ToolBase):
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         if vrs == self._set_memo[0] and len(values) == len(vrs):
             # the host's list of the last call again (it sets the same inputs every step): no look-up
-            self.real_values[self._set_memo[1]] = values
+            self._set_memo[1](values)
             return
         plan = self._plans.get(tuple(vrs)) or self._plan(vrs, "setReal")
         if len(values) != len(vrs):
@@ -442,7 +444,7 @@ class PortSlave(ToolBase):
             self.host_set.update(vrs)
         elif not plan[1]:
             self.real_values[plan[0]] = values
-            self._set_memo = (list(vrs), plan[0])  # initialised, no fixed parameter among them
+            self._set_memo = (list(vrs), self._writer(plan[0], len(vrs)))  # initialised, no fixed parameter
             return
         slot, real = self._real_slot, self.real_values
         if self.initialized:
@@ -482,10 +484,26 @@ class PortSlave(ToolBase):
         if not self.stepped and self.failure is None:
             self._before_first_step()
         if vrs == self._get_memo[0]:
-            return self.real_values[self._get_memo[1]].tolist()
+            return self._get_memo[1]()
         plan = self._plans.get(tuple(vrs)) or self._plan(vrs, "getReal")
-        self._get_memo = (list(vrs), plan[0])
+        self._get_memo = (list(vrs), self._reader(plan[0]))
         return self.real_values[plan[0]].tolist()
+
+    def _reader(self, index: slice | np.ndarray) -> Any:
+        """``() -> list of float``: the Reals at ``index`` (a slice: a view taken once, ~0.4 µs less per call)."""
+        if isinstance(index, slice):
+            return self.real_values[index].tolist
+        real = self.real_values
+        return lambda: real[index].tolist()
+
+    def _writer(self, index: slice | np.ndarray, n: int) -> Any:
+        """``(values) -> None``: write ``n`` Reals at ``index``; a slice through a compiled ``struct`` of n
+        native doubles (the same IEEE bits as numpy's assignment, in half the time for a list of floats)."""
+        real = self.real_values
+        if isinstance(index, slice):
+            pack, offset = struct.Struct(f"{n}d").pack_into, 8 * int(index.start)
+            return lambda values: pack(real, offset, *values)
+        return lambda values: real.__setitem__(index, values)
 
     def _other(self, kind: str, vrs: list[int]) -> None:
         """Checks before a get of Integer, Boolean or String values."""
