@@ -598,9 +598,9 @@ PLACEMENT_VARIABLE = "UUV_COSIM_PLACEMENT"
 
 
 def _current_cpu() -> int | None:
-    """The CPU this process last ran on (Linux: field 39 of /proc/self/stat), None when unknown."""
+    """The CPU this thread last ran on (Linux: field 39 of /proc/thread-self/stat), None when unknown."""
     try:
-        with open("/proc/self/stat", "rb") as fh:
+        with open("/proc/thread-self/stat", "rb") as fh:
             stat = fh.read()
         return int(stat[stat.rindex(b")") + 2:].split()[36])
     except (OSError, ValueError, IndexError):
@@ -628,6 +628,7 @@ class _Group:
         self.placed = False
         self.saved: set[int] | None = None
         self.cpus: set[int] | None = None
+        self.master = 0  # the thread placed (0: the caller), whose mask is restored at the end
 
     def join(self, slave: IsolatedSlave) -> None:
         """``slave`` is bound (its worker loaded): a member until it closes."""
@@ -643,9 +644,12 @@ class _Group:
         mask = os.sched_getaffinity(0)
         if len(mask) < 2:
             return
+        import threading
+
         here = _current_cpu()
         self.saved, self.cpus = set(mask), {here if here in mask else min(mask)}
-        self._pin(0)
+        self.master = threading.get_native_id()  # affinity is per thread: the one stepping the run
+        self._pin(self.master)
         for m in self.members:
             self._pin(m.pid)
 
@@ -661,8 +665,8 @@ class _Group:
         if not self.members:
             if self.saved is not None:
                 with contextlib.suppress(OSError):
-                    os.sched_setaffinity(0, self.saved)
-            self.saved, self.cpus, self.placed = None, None, False
+                    os.sched_setaffinity(self.master, self.saved)
+            self.saved, self.cpus, self.placed, self.master = None, None, False, 0
 
 
 _GROUP = _Group()
