@@ -96,10 +96,21 @@ def _warm_up() -> None:
     from . import metrics, plots  # noqa: F401  (imported now, used by the jobs)
 
 
-def _prepare(jobs: Sequence[Any]) -> dict[str, tuple[Any, Any]]:
+def _waiting(fd: int | None) -> bool:
+    """True when ``fd`` has data to read now (the run's figures arrived)."""
+    if fd is None:
+        return False
+    import select
+
+    return bool(select.select([fd], [], [], 0)[0])
+
+
+def _prepare(jobs: Sequence[Any], jobs_fd: int | None = None) -> dict[str, tuple[Any, Any]]:
     """The announced panel figures, built and drawn once with stand-in data: path -> (units, PanelsFigure).
 
-    A figure that cannot be prepared is left out (drawn from scratch when its data arrive)."""
+    A figure that cannot be prepared is left out (drawn from scratch when its data arrive). Once the run's
+    figures are waiting on ``jobs_fd`` (a short run, or a busy machine), the stand-in drawing is skipped:
+    it would only delay them."""
     import io
     import warnings
 
@@ -113,13 +124,16 @@ def _prepare(jobs: Sequence[Any]) -> dict[str, tuple[Any, Any]]:
             continue
         try:
             figure = PanelsFigure(**job.options)
+            prepared[str(job.path)] = (job.options.get("units"), figure)
+            if _waiting(jobs_fd):
+                continue
             t = np.linspace(0.0, 1.0, 3)
             with warnings.catch_warnings(), np.errstate(all="ignore"):
                 warnings.simplefilter("ignore")
                 figure.fill(t, {n: t for n in _used_signals(job.options["panels"])})
                 figure.fig.savefig(io.BytesIO(), format="png", pil_kwargs=_PNG)
-            prepared[str(job.path)] = (job.options.get("units"), figure)
         except Exception:  # drawn from scratch later, its error reported then
+            prepared.pop(str(job.path), None)
             continue
     return prepared
 
@@ -160,7 +174,7 @@ def _serve(jobs_fd: int, reply_fd: int) -> None:
     while (message := _receive(jobs_fd)) is not None:
         kind, jobs = message
         if kind == "prepare":
-            prepared = _prepare(jobs) if early is None else {}
+            prepared = _prepare(jobs, jobs_fd) if early is None else {}
             continue
         done: list[str] = []
         reply: tuple[str, str | None] = ("ok", None)

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import time
 from pathlib import Path
@@ -137,6 +138,16 @@ def test_a_prepared_figure_is_the_figure_drawn_afresh_and_other_units_are_drawn_
     assert list(prepared) == [str(job.path)]
     job.path.unlink()
     assert Path(_draw(job, prepared)).read_bytes() == reference and prepared == {}
+    # the run's figures already waiting: prepared without the stand-in drawing, the same figure
+    r, w = os.pipe()
+    os.write(w, b"x")
+    try:
+        prepared = _prepare([announced], r)
+    finally:
+        os.close(r)
+        os.close(w)
+    job.path.unlink()
+    assert Path(_draw(job, prepared)).read_bytes() == reference
     # prepared with other units (other legend labels): drawn afresh, still the same figure
     prepared = _prepare(figure_jobs(system.plots, tmp_path / "a", None, None, {n: "furlong" for n in units}))
     job.path.unlink()
