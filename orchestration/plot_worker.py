@@ -6,7 +6,7 @@ other and builds the figures that :meth:`PlotWorker.prepare` announced before th
 (:class:`~orchestration.plots.PanelsFigure`: axes, titles, legends, empty lines), drawing each
 once with stand-in data (fonts, text layouts and the PNG encoder loaded). When the run ends,
 :meth:`PlotWorker.submit` sends the figures as :class:`~orchestration.plots.FigureJob` values (the
-arrays they draw, pickled through a pipe: ~1 MB for S1); the worker fills the prepared figures
+arrays they draw, pickled through a pipe: ~0.6 MB for S1); the worker fills the prepared figures
 with them and saves them (any other figure is drawn with :func:`orchestration.plots.render`), the
 same code and the same PNG bytes as in the run's process, while the command writes its CSV,
 metrics, manifest and ``report.html``; :meth:`PlotWorker.wait` then collects the outcome.
