@@ -110,4 +110,4 @@ class Disturbance(_ports.PortSlave):
 
     def step(self, current_time: float, step_size: float) -> None:
         # outputs at the end of the step: d(t + h)
-        self._out[:] = self._generator.evaluate(current_time + step_size)
+        self._out[...] = self._generator.evaluate(current_time + step_size)

@@ -206,6 +206,6 @@ class Observer(_ports.PortSlave):
             # the estimate at t0 is the one last read: [y0, 0]
             obs.reset(y=self._y0)
         xhat, dhat = obs.step(self._y, self._omega, step_size)
-        self._out_xhat[:] = xhat
-        self._out_dhat[:] = dhat
+        self._out_xhat[...] = xhat
+        self._out_dhat[...] = dhat
         self.real_values[self._yaw_out] = obs.linearization_yaw

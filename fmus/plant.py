@@ -94,6 +94,7 @@ class UUVPlant(_ports.PortSlave):
         # views, taken once: no allocation or look-up per step
         self._u_omega, self._u_force, self._u_torque = r[self._omega], r[self._force], r[self._torque]
         self._y = r[self._out]
+        self._y_x, self._y_omega = self._y[0:12], self._y[12:16]  # views, taken once
         self._sim = None
         self.params = None
         self.hydro = None
@@ -117,6 +118,5 @@ class UUVPlant(_ports.PortSlave):
         sim = self._sim
         sim.t = current_time
         sim.step(step_size, self._u_omega, self._u_force, self._u_torque)
-        y = self._y
-        y[0:12] = sim.x
-        y[12:16] = sim.omega_applied
+        self._y_x[...] = sim.x
+        self._y_omega[...] = sim.omega_applied
