@@ -36,6 +36,8 @@ __all__ = ["PlotWorker", "start", "started"]
 _CHUNK = 1 << 20
 _LENGTH = struct.Struct("<Q")
 _PIPE_SIZE = 1 << 20
+WAIT_LIMIT = 120.0
+"""s :meth:`PlotWorker.wait` waits for the figures before it kills the worker."""
 
 
 def _read_all(fd: int) -> bytes:
@@ -225,12 +227,22 @@ class PlotWorker:
             os.close(fd)
         return list(self.submitted)
 
-    def wait(self) -> tuple[list[Path], str | None]:
-        """Wait for the submitted figures: (files written, None) or (files written, one-line error)."""
+    def wait(self, timeout: float = WAIT_LIMIT) -> tuple[list[Path], str | None]:
+        """Wait for the submitted figures: (files written, None) or (files written, one-line error).
+
+        A worker that has not answered after ``timeout`` s (a figure takes well under one) is killed and
+        reported: a plotting process stuck after the fork of a host with threads never hangs the command.
+        """
+        import select
+
         fd, self._reply_fd = self._reply_fd, None
         if fd is None:
             return [], "the plotting process was already closed"
         try:
+            if not select.select([fd], [], [], timeout)[0]:
+                self.close()
+                return [], (f"the plotting process did not finish {', '.join(map(str, self.submitted))} within "
+                            f"{timeout:g} s and was killed")
             data = _read_all(fd)
         finally:
             os.close(fd)

@@ -152,3 +152,18 @@ def test_a_prepared_figure_is_the_figure_drawn_afresh_and_other_units_are_drawn_
     prepared = _prepare(figure_jobs(system.plots, tmp_path / "a", None, None, {n: "furlong" for n in units}))
     job.path.unlink()
     assert Path(_draw(job, prepared)).read_bytes() == reference
+
+
+def test_a_worker_that_does_not_answer_is_killed_after_the_time_limit_and_reaped() -> None:
+    worker = plot_worker.start()
+    assert worker is not None
+    try:
+        worker.submitted = [Path("never.png")]  # nothing sent: the worker waits for its figures forever
+        start = time.monotonic()
+        done, problem = worker.wait(timeout=0.5)
+        waited = time.monotonic() - start
+    finally:
+        worker.close()
+    assert done == [] and problem == "the plotting process did not finish never.png within 0.5 s and was killed"
+    assert 0.5 <= waited < 30
+    assert not Path(f"/proc/{worker.pid}").exists()
