@@ -11,6 +11,7 @@ and the results of every variant are compared bit for bit with in-process hostin
 from __future__ import annotations
 
 import os
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -111,18 +112,35 @@ def test_placement_off_and_a_one_cpu_mask_leave_every_mask_alone(s1_file: Path,
 
 def test_workers_are_forked_or_new_interpreters_with_equal_results(s1_file: Path,
                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    """Forked workers share the master's command line; ``exec`` ones run isolation_worker; results are equal."""
+    """Forked workers share the master's command line; new interpreters run isolation_worker; results are equal.
+
+    The rule: forked when the master runs one Python thread and ``UUV_COSIM_WORKER_START`` is not ``exec``.
+    """
     survivor = temporary_folder("uuv-cosim-test-cleanup-")  # a forked worker must not run the master's cleanups
+    single = threading.active_count() == 1  # (an earlier test of the session may have left a thread running)
     results, commands = {}, {}
-    for start in ("fork", "exec"):
-        monkeypatch.setenv(WORKER_START_VARIABLE, start)
-        results[start], seen = _watched_run(s1_file, "gauss-seidel")
+    for start in ("fork", "exec", "fork, another thread running"):
+        monkeypatch.setenv(WORKER_START_VARIABLE, start.split(",")[0])
+        stop = threading.Event()
+        other = threading.Thread(target=stop.wait, daemon=True)
+        if "thread" in start:
+            other.start()
+        try:
+            results[start], seen = _watched_run(s1_file, "gauss-seidel")
+        finally:
+            stop.set()
         assert live_workers() == []
         commands[start] = [cmd for rows in seen.values() for cmd in {row[3] for row in rows}]
-    assert len(commands["fork"]) == len(commands["exec"]) == 5
-    assert set(commands["fork"]) == {Path("/proc/self/cmdline").read_bytes()}
-    assert all(b"from orchestration.isolation_worker import main" in cmd for cmd in commands["exec"])
+        assert len(commands[start]) == 5
+    master = Path("/proc/self/cmdline").read_bytes()
+    exec_ = commands["exec"] + commands["fork, another thread running"]
+    assert all(b"from orchestration.isolation_worker import main" in cmd for cmd in exec_)
+    if single:
+        assert set(commands["fork"]) == {master}
+    else:
+        assert all(b"from orchestration.isolation_worker import main" in cmd for cmd in commands["fork"])
     _assert_equal(results["fork"], results["exec"])
+    _assert_equal(results["fork"], results["fork, another thread running"])
     assert survivor.is_dir()
 
 
