@@ -453,15 +453,26 @@ class IsolatedSlave:
             reply = conn.sock.recv(STEP_FRAME.size)
         except OSError as exc:
             raise self._died(self._step_call, t) from exc
+        end = self._step_reply(reply)
+        if end is not None:
+            return end
+        self._pending = (self._step_call, t)
+        return self.step_end()
+
+    def _step_reply(self, reply: bytes) -> bool | None:
+        """The end request in the usual 14-byte reply to a step (time and outputs taken), else None.
+
+        Anything else (an error, a failed get, the end of the connection, a part of a message) is
+        left to the general path, which reads it (:meth:`_wait`).
+        """
         if len(reply) == STEP_FRAME.size:
             n, ok, end, time = STEP_FRAME.unpack(reply)
             if n == STEP_FRAME.size - 4 and ok == OK:
                 self.time = time
                 self._fresh = True
                 return bool(end)
-        conn._rest = reply  # anything else (an error, a failed get, the end, a part): the general path reads it
-        self._pending = (self._step_call, t)
-        return self.step_end()
+        self._conn._rest = reply
+        return None
 
     def step_begin(self, t: float, h: float) -> None:
         """Send the step (set, ``doStep``, get) and return at once: a master steps several workers in parallel."""
@@ -470,7 +481,12 @@ class IsolatedSlave:
         if not _GROUP.placed:
             _GROUP.place()
         self.time = t
-        self._send(HOT.pack(OP_STEP, self._dirty, t, h), self._step_call, t)
+        if self._deferred is not None:
+            self._await_deferred()
+        try:
+            self._conn.sock.sendall(HOT_FRAME.pack(HOT.size, OP_STEP, self._dirty, t, h))
+        except (OSError, ValueError) as exc:
+            raise self._died(self._step_call, t) from exc
         self._dirty = False
         self._pending = (self._step_call, t)
 
@@ -479,6 +495,17 @@ class IsolatedSlave:
         if self._pending is None:
             raise SimulationFault(f"component '{self.name}': step_end without step_begin", component=self.name)
         call, t = self._pending
+        conn = self._conn
+        if self.timeout is None and not conn._rest:  # the usual reply, read at once (as in step)
+            try:
+                reply = conn.sock.recv(STEP_FRAME.size)
+            except OSError as exc:
+                self._pending = None
+                raise self._died(call, t) from exc
+            end = self._step_reply(reply)
+            if end is not None:
+                self._pending = None
+                return end
         self._pending = None
         end, self.time = STEP_REPLY.unpack(self._wait(call, t, self.timeout))
         self._fresh = True
