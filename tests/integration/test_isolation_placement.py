@@ -150,14 +150,16 @@ def fault_controller(pythonfmu_fmu: Any) -> Path:
     return pythonfmu_fmu(Path(__file__).parent / "fault_fmus" / "fault_controller.py")
 
 
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("fault", ["discard", "raise", "nan", "exit", "signal"])
 def test_a_fault_on_the_inline_step_is_the_fault_of_the_general_path(s1_file: Path, fault_controller: Path,
-                                                                     fault: str) -> None:
-    """Without a call limit a step takes the inline path of IsolatedSlave.step; with one, the general path
-    (poll, then read): the fault, its message and the results up to it are the same."""
+                                                                     fault: str, algorithm: str) -> None:
+    """Without a call limit a step reads its reply at once (IsolatedSlave.step, or step_begin/step_end under
+    Jacobi); with one, by the general path (poll, then read): the fault, its message and the results up to it
+    are the same."""
     results = {}
     for limit in (None, 60.0):
-        sc = load_scenario(s1_file, replace={"controller": fault_controller},
+        sc = load_scenario(s1_file, replace={"controller": fault_controller}, algorithm=algorithm,
                            set_values={"controller.fault": fault, "controller.fail_time": 0.5})
         sc.simulation.stop = STOP
         sc.metrics = []
