@@ -1,6 +1,6 @@
 """Orchestrated S1 against the plain loop of the same components, one process (issue 13's 1.10 goal).
 
-Usage: ``.venv/bin/python bench/bench_loop.py [--repeats 5] [--profile] [--per-fmu]``
+Usage: ``.venv/bin/python bench/bench_loop.py [--repeats 5] [--per-fmu | --master-cost | --profile] [--fmus DIR]``
 
 - default: after one warm-up of each, ``repeats`` rounds taken round robin of (a) the orchestrated S1
   (``run(load_scenario(scenarios/s1_setpoint.toml))``: the five FMUs through fmpy and the master,
@@ -9,7 +9,10 @@ Usage: ``.venv/bin/python bench/bench_loop.py [--repeats 5] [--profile] [--per-f
   ``bench/bench_speed.py``'s in-process row does (one BLAS thread), so the numbers compare.
 - ``--per-fmu``: one instrumented orchestrated run (each slave's set / step / get timed with
   ``perf_counter``) and one instrumented plain loop (each component call timed): µs per base step.
+- ``--master-cost``: the master's Gauss-Seidel steps against a flat loop making the same FMI calls with the
+  same prepared arguments (and no checks): the master's own cost per base step.
 - ``--profile``: cProfile of one orchestrated run, the top functions by own time.
+- ``--fmus DIR``: take the FMUs from DIR (e.g. a private ``python -m fmus.build --out DIR``), not fmus/build/.
 
 Numbers are indicative (a shared machine); no test times anything.
 """
@@ -194,6 +197,61 @@ def plain_components() -> None:
     timer.table(len(res.t) - 1, f"plain loop (wall {wall:.3f} s)")
 
 
+def _initialised() -> tuple[Any, dict[str, Any]]:
+    """S1's master (Gauss-Seidel) and slaves, initialised, ready for step 0."""
+    from orchestration import build_system
+    from orchestration.algorithm import make_algorithm
+    from orchestration.execution import default_slave_factory
+
+    scenario = s1()
+    system = build_system(scenario)
+    slaves = {n: default_slave_factory(n, inst, scenario.components[n].fmu) for n, inst in system.instances.items()}
+    alg = make_algorithm(system, slaves)
+    alg.initialize()
+    return alg, slaves
+
+
+def master_cost(steps: int = 4000, repeats: int = 3) -> None:
+    """The master's own cost: its Gauss-Seidel steps against the same FMI calls made from a flat loop.
+
+    The flat loop makes, per base step and in the same order, the master's calls and nothing else: the
+    input ``take``, the bound set / doStep / get C functions with their prepared arguments (no status or
+    finiteness check, no bookkeeping). CPU time per base step over the first ``steps`` steps, each path
+    from a fresh instantiation, alternated ``repeats`` times.
+    """
+    samples: dict[str, list[float]] = {"master (GaussSeidel.step)": [], "flat loop of the same FMI calls": []}
+    for _ in range(repeats):
+        alg, slaves = _initialised()
+        c0 = time.process_time()
+        for k in range(steps):
+            alg.step(k)
+        samples["master (GaussSeidel.step)"].append((time.process_time() - c0) / steps * 1e6)
+        for slave in slaves.values():
+            slave.close()
+        alg, slaves = _initialised()
+        plan = [(node.take if node.has_inputs else None, [(g.f, g.args) for g in node.slave._writes],
+                 node.slave._do_step, node.slave._step_c, node.slave._step_args,
+                 [(g.f, g.args) for g in node.slave._reads]) for node in alg.nodes]
+        h = alg.h
+        c0 = time.process_time()
+        for k in range(steps):
+            t = k * h
+            for take, sets, do_step, c, tail, gets in plan:
+                if take is not None:
+                    take()
+                    for f, a in sets:
+                        f(*a)
+                do_step(c, t, h, *tail)
+                for f, a in gets:
+                    f(*a)
+        samples["flat loop of the same FMI calls"].append((time.process_time() - c0) / steps * 1e6)
+        for slave in slaves.values():
+            slave.close()
+    for name, values in samples.items():
+        each = ", ".join(f"{v:.1f}" for v in values)
+        print(f"{name}: {statistics.median(values):.1f} µs per base step (CPU; {each})")
+
+
 def profile() -> None:
     """cProfile of one orchestrated run (after a warm-up), top 40 by own time."""
     import cProfile
@@ -212,12 +270,16 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--per-fmu", action="store_true", help="time each FMU's set/step/get and each component")
     parser.add_argument("--profile", action="store_true", help="cProfile of one orchestrated run")
+    parser.add_argument("--master-cost", action="store_true",
+                        help="the master's steps against a flat loop of the same FMI calls")
     parser.add_argument("--fmus", type=Path, help="folder of the FMUs (e.g. a private `python -m fmus.build --out`)")
     args = parser.parse_args()
     global FMU_DIR
     FMU_DIR = args.fmus
     if args.profile:
         profile()
+    elif args.master_cost:
+        master_cost()
     elif args.per_fmu:
         per_fmu()
     else:
