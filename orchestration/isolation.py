@@ -73,8 +73,9 @@ from .scenario import ISOLATION_MODES
 from .signals import signal_name
 from .system import FMUInterface, StartValue, Variable
 
-__all__ = ["ISOLATION_MODES", "InProcessWatchdog", "IsolatedProcessError", "IsolatedSlave", "factory_for_system",
-           "isolated_components", "isolating_factory", "live_workers"]
+__all__ = ["ISOLATION_MODES", "PLACEMENT_VARIABLE", "WORKER_START_VARIABLE", "InProcessWatchdog",
+           "IsolatedProcessError", "IsolatedSlave", "factory_for_system", "isolated_components", "isolating_factory",
+           "live_workers"]
 LOAD_TIMEOUT_MIN = 60.0
 """s: least time allowed for starting the worker and loading the FMU when a call limit is set."""
 CLOSE_TIMEOUT = 10.0
