@@ -201,11 +201,14 @@ def _start_worker(sock: Any, stderr: Any, tmp: str, python: str | None) -> Any:
             sys.stdout.flush()
             sys.stderr.flush()
         pid = os.fork()
-        if pid == 0:
-            _IN_WORKER = True
-            from .isolation_worker import forked_main
+        if pid == 0:  # the child: never returns into the master's code, whatever happens
+            try:
+                _IN_WORKER = True
+                from .isolation_worker import forked_main
 
-            forked_main(sock, stderr.fileno(), tmp)  # never returns
+                forked_main(sock, stderr.fileno(), tmp)
+            finally:
+                os._exit(4)
         return _ForkedProcess(pid)
     env = dict(os.environ, TMPDIR=tmp,
                PYTHONPATH=os.pathsep.join(p for p in (_PACKAGE_ROOT, os.environ.get("PYTHONPATH")) if p))
