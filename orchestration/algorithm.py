@@ -299,13 +299,6 @@ class MasterAlgorithm:
         """``t_k = t0 + k h`` for ``k < N``, ``t_N = stop``, s: the one definition of the time grid."""
         return self.t0 + k * self.h if k < self.n_steps else self.stop
 
-    def value(self, name: str) -> Any:
-        """Current value of a read variable ``component.variable`` (for tests and tools)."""
-        comp, _, var = name.partition(".")
-        if self.system.instances[comp].interface.variables[var].kind in _BY_VALUE:
-            return self.obj_out[self.position[(comp, var)]]
-        return self.out.view(self._dtype[(comp, var)])[self.position[(comp, var)]].item()
-
     def _propagate(self) -> None:
         for node in self.nodes:
             self.current = node.name
