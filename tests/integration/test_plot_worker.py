@@ -167,3 +167,31 @@ def test_a_worker_that_does_not_answer_is_killed_after_the_time_limit_and_reaped
     assert done == [] and problem == "the plotting process did not finish never.png within 0.5 s and was killed"
     assert 0.5 <= waited < 30
     assert not Path(f"/proc/{worker.pid}").exists()
+
+
+def test_the_running_manifest_written_aside_is_the_same_file_and_a_failed_writer_is_replaced(tmp_path: Path) -> None:
+    from orchestration.execution import _write_aside
+
+    me = os.getpid()
+    data = {"status": "running", "x": [1.5, None]}
+    built_here: list[int] = []
+
+    def build() -> dict:
+        built_here.append(os.getpid())  # a forked writer's call leaves this process's list empty
+        return data
+
+    wait = _write_aside(tmp_path / "a.json", build, fork=True)
+    wait()
+    wait()  # idempotent
+    assert json.loads((tmp_path / "a.json").read_text()) == data and built_here == []
+
+    def only_here() -> dict:
+        if os.getpid() != me:
+            raise RuntimeError("the forked writer fails")
+        return data
+
+    wait = _write_aside(tmp_path / "b.json", only_here, fork=True)
+    wait()  # the forked writer failed: written here
+    assert json.loads((tmp_path / "b.json").read_text()) == data
+    wait = _write_aside(tmp_path / "c.json", lambda: data, fork=False)
+    assert json.loads((tmp_path / "c.json").read_text()) == data
