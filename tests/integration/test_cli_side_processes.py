@@ -1,13 +1,16 @@
-"""``uuv-cosim run`` draws its figures in a plotting process of its own (orchestration.plot_worker, issue 13).
+"""``uuv-cosim run``'s side processes (issue 13): the plotting process (orchestration.plot_worker) and the
+writer of the "running" manifest (orchestration.execution._write_aside).
 
 - the figure the command writes is the same PNG, byte for byte, as the one drawn in the test's process
-  from the run's signals.csv (the same drawing code, no matplotlib in the command's own process);
+  from the run's signals.csv (the same drawing code, no matplotlib in the command's own process); a
+  prepared figure (built before its data, drawn with stand-in data or not) is the figure drawn afresh;
 - a figure that cannot be drawn (here: a matplotlib that cannot be imported) is one error line with exit
   status 1, the other results written and the manifest listing only them;
 - bad input after the plotting process was forked, and a Ctrl-C (SIGINT) during the run, leave no process
-  and no temporary file;
+  and no temporary file; a plotting process that does not answer is killed after the time limit;
 - in one process, :class:`~orchestration.plot_worker.PlotWorker` gives the same PNG as the run drawing it
-  itself and is reaped.
+  itself and is reaped;
+- the manifest written by a forked process is the file written in the process; a failed writer is replaced.
 """
 
 from __future__ import annotations
