@@ -221,8 +221,7 @@ def _execute(system: Any, out: Path, progress: bool | None, pacer: Any = None, *
     from .execution import Execution, default_slave_factory
 
     factory = isolation.factory_for_system(system, default_slave_factory) or default_slave_factory
-    execution = Execution(system, slave_factory=guard.traced(factory), progress=progress, pacer=pacer,
-                          manifest_aside=True, **options)
+    execution = Execution(system, slave_factory=guard.traced(factory), progress=progress, pacer=pacer, **options)
     limit = system.scenario.simulation.call_timeout
     if limit is None or all(spec.isolation == "process" for spec in system.scenario.components.values()):
         return execution.run(out)

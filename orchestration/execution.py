@@ -20,7 +20,6 @@ leaves both, up to its last second; the end of the run completes them.
 
 from __future__ import annotations
 
-import contextlib
 import signal
 import threading
 import time as _time
@@ -145,18 +144,12 @@ class Execution:
         Where the figures are drawn: an :class:`orchestration.plot_worker.PlotWorker` (a process of its
         own, sent the figures before the signals are written; the caller waits for it) or None (here,
         after the signals and metrics).
-    manifest_aside : bool
-        Write the "running" manifest from a forked process while the FMUs load (:func:`_write_aside`:
-        ~20 ms off the start of a command-line run); awaited before the first step. False: written here.
     """
 
     def __init__(self, system: System, *, slave_factory: SlaveFactory | None = None, progress: bool | None = False,
                  progress_after: float = 3.0, pacer: Any | None = None, record_memory: int = 256 << 20,
-                 formats: Sequence[str] = ("csv",), plots: bool = True, figures: Any | None = None,
-                 manifest_aside: bool = False) -> None:
+                 formats: Sequence[str] = ("csv",), plots: bool = True, figures: Any | None = None) -> None:
         self.system = system
-        self.manifest_aside = manifest_aside
-        self._await_manifest: Callable[[], None] = _nothing
         self.formats = tuple(formats)
         self.plots = plots
         self.figures = figures
@@ -229,22 +222,8 @@ class Execution:
     def _start(self, out: Path | None) -> tuple[MasterAlgorithm, EventSchedule]:
         """Load every slave, plan the master, start the recorder and the manifest, initialise, row 0."""
         system = self.system
-        self._await_manifest = _nothing
         if out is None:  # every row is kept in memory: refuse a run that cannot fit, before loading anything
             check_memory(system.n_steps, len(system.recorded), file=system.scenario.file)
-        elif self.figures is not None and self.plots and system.plots:  # built by the plotting process meanwhile
-            from .plots import figure_jobs
-
-            units = {r.name: r.variable.unit or "" for r in system.recorded}  # the recorder's units
-            self.figures.prepare(figure_jobs(system.plots, out, None, None, units))
-        if out is not None:
-            # the master's algorithm, step and step count are the system's (make_algorithm's defaults)
-            def running() -> dict[str, Any]:
-                return build_manifest(system, algorithm=system.algorithm, step=float(system.h), status="running",
-                                      wall_time=0.0, steps_done=0, n_steps=system.n_steps,
-                                      files=["signals.csv", "manifest.json"])
-
-            self._await_manifest = _write_aside(out / "manifest.json", running, fork=self.manifest_aside)
         for name, inst in system.instances.items():
             try:
                 self.slaves[name] = self.factory(name, inst, system.scenario.components[name].fmu)
@@ -259,12 +238,22 @@ class Execution:
                                       dtypes=alg.record_dtypes, objects=alg.obj_out,
                                       csv_path=out / "signals.csv" if out is not None else None,
                                       memory_limit=self.record_memory)
+        if out is not None:
+            write_json(out / "manifest.json", build_manifest(
+                system, algorithm=alg.name, step=alg.h, status="running", wall_time=0.0, steps_done=0,
+                n_steps=alg.n_steps, files=["signals.csv", "manifest.json"]))
         events = EventSchedule(system.events, alg.t0, alg.h)
         alg.initialize()
         if 0 in events.steps:
             events.apply(0, self.slaves)
         self.recorder.record(0, alg.out)
-        self._await_manifest()  # the manifest says "running" before the first step
+        if out is not None and self.figures is not None and self.plots and system.plots:
+            # built by the plotting process during the loop: from the first step on, so that its imports and
+            # drawing do not slow the run's start (a core shared with other work is not a free core)
+            from .plots import figure_jobs
+
+            units = {r.name: r.variable.unit or "" for r in system.recorded}  # the recorder's units
+            self.figures.prepare(figure_jobs(system.plots, out, None, None, units))
         return alg, events
 
     def _loop(self, alg: MasterAlgorithm, events: EventSchedule) -> None:
@@ -315,7 +304,6 @@ class Execution:
     def _results(self, recorder: Recorder | None, status: str, fault: SimulationFault | None, steps_done: int,
                  wall: float, out_dir: str | Path | None) -> RunResult:
         system = self.system
-        self._await_manifest()  # a run that stopped before its first step: the final manifest comes after it
         alg = self.algorithm
         if recorder is not None:
             t = recorder.time
@@ -374,56 +362,6 @@ class Execution:
                          steps_done=steps_done, n_steps=n_steps, wall_time=wall, out_dir=out,
                          loop_time=self.loop_time, files=files, manifest=manifest, system=system,
                          termination=str(end) if end is not None else None, text=text)
-
-
-def _nothing() -> None:
-    return None
-
-
-def _write_aside(path: Path, build: Callable[[], dict[str, Any]], *, fork: bool) -> Callable[[], None]:
-    """Write ``build()`` as JSON to ``path``: from a forked process when ``fork`` (and ``os.fork`` exists), else
-    now. Returns the function that awaits it (idempotent); if the forked process could not write the file,
-    that function writes it.
-
-    The forked process only builds the dictionary and writes the file (no FMU call; ``os._exit``). It does
-    not die with the run: a run that crashes at once still leaves the file. Awaiting it before the run's
-    first step and before its final manifest keeps the order of the writes.
-    """
-    import os
-
-    pid = None
-    if fork and hasattr(os, "fork"):
-        with contextlib.suppress(OSError):
-            pid = os.fork()
-        if pid == 0:
-            status = 1
-            try:
-                write_json(path, build())
-                status = 0
-            finally:
-                os._exit(status)
-    if pid is None:
-        write_json(path, build())
-        return _nothing
-    pending = [pid]
-
-    def wait() -> None:
-        if not pending:
-            return
-        while True:
-            try:
-                _, st = os.waitpid(pending[0], 0)
-                break
-            except InterruptedError:
-                continue
-            except ChildProcessError:
-                st = 1 << 8
-                break
-        pending.clear()
-        if os.waitstatus_to_exitcode(st) != 0:
-            write_json(path, build())
-
-    return wait
 
 
 def run(scenario: Scenario | System, out_dir: str | Path | None = None, *,

@@ -1,10 +1,12 @@
 """A run's figures drawn in a process of their own, off the run's critical path (issue 13).
 
-``uuv-cosim run`` (without ``--no-plots``) forks a :class:`PlotWorker` before it loads any FMU.
-While the FMUs are loaded and stepped on one core, the worker imports matplotlib (~0.27 s) on the
-other and builds the figures that :meth:`PlotWorker.prepare` announced before the run
-(:class:`~orchestration.plots.PanelsFigure`: axes, titles, legends, empty lines), drawing each
-once with stand-in data (fonts, text layouts and the PNG encoder loaded). When the run ends,
+``uuv-cosim run`` (without ``--no-plots``) forks a :class:`PlotWorker` before it loads any FMU
+(a small process then). The worker waits until :meth:`PlotWorker.prepare` announces the figures, at
+the run's first step; while the FMUs step on one core, it imports matplotlib (~0.27 s) on the other
+and builds the figures (:class:`~orchestration.plots.PanelsFigure`: axes, titles, legends, empty
+lines), drawing each once with stand-in data (fonts, text layouts and the PNG encoder loaded). It
+does nothing during the run's start: on this kind of machine (a VM's two vCPUs) work on the other
+core slows the run's own by ~5-10 %, and the start is a goal of its own. When the run ends,
 :meth:`PlotWorker.submit` sends the figures as :class:`~orchestration.plots.FigureJob` values (the
 arrays they draw, pickled through a pipe: ~0.6 MB for S1); the worker fills the prepared figures
 with them and saves them (any other figure is drawn with :func:`orchestration.plots.render`), the
@@ -168,13 +170,16 @@ def _serve(jobs_fd: int, reply_fd: int) -> None:
 
     _die_with_parent()
     early: str | None = None
-    try:
-        _warm_up()
-    except Exception as exc:  # reported with the first figure (e.g. matplotlib missing)
-        early = f"cannot import or use matplotlib: {_one_line(exc)}"
+    warm = False
     prepared: dict[str, tuple[Any, Any]] = {}
     while (message := _receive(jobs_fd)) is not None:
         kind, jobs = message
+        if not warm:  # at the first message (the run's first step): nothing competes with the run's start
+            warm = True
+            try:
+                _warm_up()
+            except Exception as exc:  # reported with the first figure (e.g. matplotlib missing)
+                early = f"cannot import or use matplotlib: {_one_line(exc)}"
         if kind == "prepare":
             prepared = _prepare(jobs, jobs_fd) if early is None else {}
             continue
@@ -204,8 +209,8 @@ class PlotWorker:
         self._status: int | None = None
 
     def prepare(self, jobs: Sequence[Any]) -> None:
-        """Announce the figures of the run before it starts (:func:`orchestration.plots.figure_jobs` without
-        data): the worker builds them while the run goes on."""
+        """Announce the run's figures at its first step (:func:`orchestration.plots.figure_jobs` without data):
+        the worker imports matplotlib and builds them while the run goes on."""
         if self._jobs_fd is None:
             raise RuntimeError("PlotWorker.prepare: figures already submitted or worker closed")
         with contextlib.suppress(BrokenPipeError):  # a dead worker: wait() says so

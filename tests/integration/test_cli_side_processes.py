@@ -1,5 +1,4 @@
-"""``uuv-cosim run``'s side processes (issue 13): the plotting process (orchestration.plot_worker) and the
-writer of the "running" manifest (orchestration.execution._write_aside).
+"""``uuv-cosim run``'s side process (issue 13): the plotting process (orchestration.plot_worker).
 
 - the figure the command writes is the same PNG, byte for byte, as the one drawn in the test's process
   from the run's signals.csv (the same drawing code, no matplotlib in the command's own process); a
@@ -9,8 +8,7 @@ writer of the "running" manifest (orchestration.execution._write_aside).
 - bad input after the plotting process was forked, and a Ctrl-C (SIGINT) during the run, leave no process
   and no temporary file; a plotting process that does not answer is killed after the time limit;
 - in one process, :class:`~orchestration.plot_worker.PlotWorker` gives the same PNG as the run drawing it
-  itself and is reaped;
-- the manifest written by a forked process is the file written in the process; a failed writer is replaced.
+  itself and is reaped.
 """
 
 from __future__ import annotations
@@ -171,30 +169,3 @@ def test_a_worker_that_does_not_answer_is_killed_after_the_time_limit_and_reaped
     assert 0.5 <= waited < 30
     assert not Path(f"/proc/{worker.pid}").exists()
 
-
-def test_the_running_manifest_written_aside_is_the_same_file_and_a_failed_writer_is_replaced(tmp_path: Path) -> None:
-    from orchestration.execution import _write_aside
-
-    me = os.getpid()
-    data = {"status": "running", "x": [1.5, None]}
-    built_here: list[int] = []
-
-    def build() -> dict:
-        built_here.append(os.getpid())  # a forked writer's call leaves this process's list empty
-        return data
-
-    wait = _write_aside(tmp_path / "a.json", build, fork=True)
-    wait()
-    wait()  # idempotent
-    assert json.loads((tmp_path / "a.json").read_text()) == data and built_here == []
-
-    def only_here() -> dict:
-        if os.getpid() != me:
-            raise RuntimeError("the forked writer fails")
-        return data
-
-    wait = _write_aside(tmp_path / "b.json", only_here, fork=True)
-    wait()  # the forked writer failed: written here
-    assert json.loads((tmp_path / "b.json").read_text()) == data
-    wait = _write_aside(tmp_path / "c.json", lambda: data, fork=False)
-    assert json.loads((tmp_path / "c.json").read_text()) == data
