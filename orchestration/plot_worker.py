@@ -4,9 +4,11 @@
 (a small process then). The worker waits until :meth:`PlotWorker.prepare` announces the figures, at
 the run's first step; while the FMUs step on one core, it imports matplotlib (~0.27 s) on the other
 and builds the figures (:class:`~orchestration.plots.PanelsFigure`: axes, titles, legends, empty
-lines), drawing each once with stand-in data (fonts, text layouts and the PNG encoder loaded). It
-does nothing during the run's start: on this kind of machine (a VM's two vCPUs) work on the other
-core slows the run's own by ~5-10 %, and the start is a goal of its own. When the run ends,
+lines), drawing each once with stand-in data (fonts, text layouts and the PNG encoder loaded; not
+on a busy machine, where matplotlib's import took 1.5 times its CPU: that drawing is then no longer
+free, :func:`contended`). It does nothing during the run's start: on this kind of machine (a VM's
+two vCPUs) work on the other core slows the run's own by ~5-10 %, and the start is a goal of its
+own. When the run ends,
 :meth:`PlotWorker.submit` sends the figures as :class:`~orchestration.plots.FigureJob` values (the
 arrays they draw, pickled through a pipe: ~0.6 MB for S1); the worker fills the prepared figures
 with them and saves them (any other figure is drawn with :func:`orchestration.plots.render`), the
@@ -29,11 +31,12 @@ import pickle
 import signal
 import struct
 import sys
+import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PlotWorker", "start", "started"]
+__all__ = ["PlotWorker", "contended", "start", "started"]
 
 _CHUNK = 1 << 20
 _LENGTH = struct.Struct("<Q")
@@ -109,12 +112,18 @@ def _waiting(fd: int | None) -> bool:
     return bool(select.select([fd], [], [], 0)[0])
 
 
-def _prepare(jobs: Sequence[Any], jobs_fd: int | None = None) -> dict[str, tuple[Any, Any]]:
+def contended(wall: float, cpu: float) -> bool:
+    """True when a piece of the worker's work took ``wall`` s of wall time for ``cpu`` s of CPU with
+    ``wall > 1.5 cpu + 20 ms``: the worker shares its core (a busy machine), its extra work is no longer free."""
+    return wall > 1.5 * cpu + 0.02
+
+
+def _prepare(jobs: Sequence[Any], jobs_fd: int | None = None, *, stand_in: bool = True) -> dict[str, tuple[Any, Any]]:
     """The announced panel figures, built and drawn once with stand-in data: path -> (units, PanelsFigure).
 
-    A figure that cannot be prepared is left out (drawn from scratch when its data arrive). Once the run's
-    figures are waiting on ``jobs_fd`` (a short run, or a busy machine), the stand-in drawing is skipped:
-    it would only delay them."""
+    A figure that cannot be prepared is left out (drawn from scratch when its data arrive). Without
+    ``stand_in`` (a busy machine), or once the run's figures are waiting on ``jobs_fd`` (a short run), the
+    stand-in drawing is skipped: it would only delay them."""
     import io
     import warnings
 
@@ -129,7 +138,7 @@ def _prepare(jobs: Sequence[Any], jobs_fd: int | None = None) -> dict[str, tuple
         try:
             figure = PanelsFigure(**job.options)
             prepared[str(job.path)] = (job.options.get("units"), figure)
-            if _waiting(jobs_fd):
+            if not stand_in or _waiting(jobs_fd):
                 continue
             t = np.linspace(0.0, 1.0, 3)
             with warnings.catch_warnings(), np.errstate(all="ignore"):
@@ -170,18 +179,20 @@ def _serve(jobs_fd: int, reply_fd: int) -> None:
 
     _die_with_parent()
     early: str | None = None
-    warm = False
+    warm, busy = False, False
     prepared: dict[str, tuple[Any, Any]] = {}
     while (message := _receive(jobs_fd)) is not None:
         kind, jobs = message
         if not warm:  # at the first message (the run's first step): nothing competes with the run's start
             warm = True
+            wall, cpu = time.perf_counter(), time.process_time()
             try:
                 _warm_up()
             except Exception as exc:  # reported with the first figure (e.g. matplotlib missing)
                 early = f"cannot import or use matplotlib: {_one_line(exc)}"
+            busy = contended(time.perf_counter() - wall, time.process_time() - cpu)
         if kind == "prepare":
-            prepared = _prepare(jobs, jobs_fd) if early is None else {}
+            prepared = _prepare(jobs, jobs_fd, stand_in=not busy) if early is None else {}
             continue
         done: list[str] = []
         reply: tuple[str, str | None] = ("ok", None)

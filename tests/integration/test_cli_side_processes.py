@@ -149,6 +149,10 @@ def test_a_prepared_figure_is_the_figure_drawn_afresh_and_other_units_are_drawn_
         os.close(w)
     job.path.unlink()
     assert Path(_draw(job, prepared)).read_bytes() == reference
+    # a busy machine: prepared without the stand-in drawing, the same figure
+    prepared = _prepare([announced], stand_in=False)
+    job.path.unlink()
+    assert Path(_draw(job, prepared)).read_bytes() == reference
     # prepared with other units (other legend labels): drawn afresh, still the same figure
     prepared = _prepare(figure_jobs(system.plots, tmp_path / "a", None, None, {n: "furlong" for n in units}))
     job.path.unlink()
@@ -169,3 +173,9 @@ def test_a_worker_that_does_not_answer_is_killed_after_the_time_limit_and_reaped
     assert 0.5 <= waited < 30
     assert not Path(f"/proc/{worker.pid}").exists()
 
+
+
+def test_the_worker_calls_its_core_busy_when_its_work_took_half_again_its_cpu() -> None:
+    assert not plot_worker.contended(0.30, 0.27)  # a quiet machine: wall about the CPU
+    assert not plot_worker.contended(0.05, 0.02)  # tiny pieces: 20 ms of slack
+    assert plot_worker.contended(0.60, 0.27)  # half of a shared core
