@@ -311,13 +311,15 @@ class MasterAlgorithm:
                 node.get()
 
     def initialize(self) -> None:
-        """Initialise every slave (Gauss-Seidel order) and make the inputs at ``t0`` consistent."""
+        """Initialise every slave (those in other processes first, then in order); consistent inputs at ``t0``."""
+        # slaves in other processes first: their calls return at once and run while the others initialise
+        order = sorted(self.nodes, key=lambda n: n.step_begin is None)
         try:
-            for node in self.nodes:
+            for node in order:
                 self.current = node.name
                 node.slave.initialize(self.system.instances[node.name].start_values, self.t0, self.stop)
             self._propagate()
-            for node in self.nodes:
+            for node in order:
                 self.current = node.name
                 node.slave.exit_initialization()
             self._propagate()
@@ -404,11 +406,13 @@ class Jacobi(MasterAlgorithm):
                     self.current = node.name
                     node.get()
                 return end
-            ended = []
-            for node in due:
-                self.current = node.name
-                h = dt if node.m == 1 else self._span(node, k, t)
-                ended.append(node.step(t, h) if node.step_begin is None else node.step_begin(t, h))
+            ended = [None] * len(due)
+            for first in (True, False):  # the slaves stepping on another CPU begin first: they run meanwhile
+                for i, node in enumerate(due):
+                    if (node.step_begin is not None and getattr(node.slave, "apart", False)) is first:
+                        self.current = node.name
+                        h = dt if node.m == 1 else self._span(node, k, t)
+                        ended[i] = node.step(t, h) if node.step_begin is None else node.step_begin(t, h)
             for node, e in zip(due, ended, strict=True):
                 self.current = node.name
                 if node.step_end is not None:
