@@ -153,6 +153,7 @@ class Execution:
         self.formats = tuple(formats)
         self.plots = plots
         self.figures = figures
+        self._announced = False  # the figures were announced to the plotting process (PlotWorker.prepare)
         self.pacer = pacer
         # components with isolation = "process" in their scenario table run in worker processes
         self.factory = slave_factory or factory_for_system(system, default_slave_factory) or default_slave_factory
@@ -222,6 +223,7 @@ class Execution:
     def _start(self, out: Path | None) -> tuple[MasterAlgorithm, EventSchedule]:
         """Load every slave, plan the master, start the recorder and the manifest, initialise, row 0."""
         system = self.system
+        self._announced = False
         if out is None:  # every row is kept in memory: refuse a run that cannot fit, before loading anything
             check_memory(system.n_steps, len(system.recorded), file=system.scenario.file)
         for name, inst in system.instances.items():
@@ -254,6 +256,7 @@ class Execution:
 
             units = {r.name: r.variable.unit or "" for r in system.recorded}  # the recorder's units
             self.figures.prepare(figure_jobs(system.plots, out, None, None, units))
+            self._announced = True
         return alg, events
 
     def _loop(self, alg: MasterAlgorithm, events: EventSchedule) -> None:
@@ -264,6 +267,8 @@ class Execution:
         clock = _time.perf_counter
         t_check = self._loop_start = clock()
         next_flush, last, slow = t_check + 1.0, t_check, True
+        # halfway, the plotting process hears when the run should end (it uses spare time to warm up its figures)
+        half = n // 2 if self._announced else n + 1
         if pacer is not None:
             pacer.start(alg.h, n)
         for k in range(n):
@@ -291,6 +296,9 @@ class Execution:
                     next_flush = now + 1.0
                 if not k & 63:
                     self._progress(k, n, now - t_check)
+                if k >= half:
+                    half = n + 1
+                    self.figures.tick((now - t_check) * (n - k - 1) / (k + 1))
 
     def _progress(self, k: int, n: int, elapsed: float) -> None:
         """Show (once the run is predicted to be long) and update the progress bar."""

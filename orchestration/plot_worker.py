@@ -4,11 +4,12 @@
 (a small process then). The worker waits until :meth:`PlotWorker.prepare` announces the figures, at
 the run's first step; while the FMUs step on one core, it imports matplotlib (~0.27 s) on the other
 and builds the figures (:class:`~orchestration.plots.PanelsFigure`: axes, titles, legends, empty
-lines), drawing each once with stand-in data (fonts, text layouts and the PNG encoder loaded; not
-on a busy machine, where matplotlib's import took 1.5 times its CPU: that drawing is then no longer
-free, :func:`contended`). It does nothing during the run's start: on this kind of machine (a VM's
-two vCPUs) work on the other core slows the run's own by ~5-10 %, and the start is a goal of its
-own. When the run ends,
+lines). Halfway through the loop :meth:`PlotWorker.tick` says when the run should end; with time
+left it draws each figure once with stand-in data (fonts, text layouts and the PNG encoder loaded;
+not on a busy machine, where matplotlib's import took 1.5 times its CPU: that drawing is then no
+longer free, :func:`contended`; :func:`worth_a_stand_in`). It does nothing during the run's start:
+on this kind of machine (a VM's two vCPUs) work on the other core slows the run's own by ~5-10 %,
+and the start is a goal of its own. When the run ends,
 :meth:`PlotWorker.submit` sends the figures as :class:`~orchestration.plots.FigureJob` values (the
 arrays they draw, pickled through a pipe: ~0.6 MB for S1); the worker fills the prepared figures
 with them and saves them (any other figure is drawn with :func:`orchestration.plots.render`), the
@@ -36,12 +37,14 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PlotWorker", "contended", "start", "started"]
+__all__ = ["PlotWorker", "contended", "start", "started", "worth_a_stand_in"]
 
 _CHUNK = 1 << 20
 _LENGTH = struct.Struct("<Q")
 _PIPE_SIZE = 1 << 20
 WAIT_LIMIT = 120.0
+STAND_IN_S = 0.2
+"""s of the run predicted to remain for the worker to draw its figures with stand-in data (~0.2 s of CPU)."""
 """s :meth:`PlotWorker.wait` waits for the figures before it kills the worker."""
 
 
@@ -118,37 +121,52 @@ def contended(wall: float, cpu: float) -> bool:
     return wall > 1.5 * cpu + 0.02
 
 
-def _prepare(jobs: Sequence[Any], jobs_fd: int | None = None, *, stand_in: bool = True) -> dict[str, tuple[Any, Any]]:
-    """The announced panel figures, built and drawn once with stand-in data: path -> (units, PanelsFigure).
+def _prepare(jobs: Sequence[Any]) -> dict[str, tuple[Any, Any]]:
+    """The announced panel figures, built (axes, titles, legends, empty lines): path -> (units, PanelsFigure).
 
-    A figure that cannot be prepared is left out (drawn from scratch when its data arrive). Without
-    ``stand_in`` (a busy machine), or once the run's figures are waiting on ``jobs_fd`` (a short run), the
-    stand-in drawing is skipped: it would only delay them."""
-    import io
-    import warnings
-
-    import numpy as np
-
-    from .plots import _PNG, PanelsFigure, _used_signals
+    A figure that cannot be built is left out (drawn from scratch when its data arrive)."""
+    from .plots import PanelsFigure
 
     prepared = {}
     for job in jobs:
         if job.kind != "panels":
             continue
+        with contextlib.suppress(Exception):  # drawn from scratch later, its error reported then
+            prepared[str(job.path)] = (job.options.get("units"), PanelsFigure(**job.options))
+    return prepared
+
+
+def _stand_in(prepared: dict[str, tuple[Any, Any]], jobs_fd: int | None = None) -> None:
+    """Draw each prepared figure once with stand-in data (fonts, text layouts and the PNG encoder loaded for
+    the real drawing), until the run's figures are waiting on ``jobs_fd``. A figure whose stand-in drawing
+    fails is dropped (drawn from scratch later)."""
+    import io
+    import warnings
+
+    import numpy as np
+
+    from .plots import _PNG
+
+    t = np.linspace(0.0, 1.0, 3)
+    for path, (_, figure) in list(prepared.items()):
+        if _waiting(jobs_fd):
+            return
+        names = {name for _, name, _ in figure.lines if name is not None}
+        names |= {s for _, name, expr in figure.lines if name is None for s in expr.signals.values()}
         try:
-            figure = PanelsFigure(**job.options)
-            prepared[str(job.path)] = (job.options.get("units"), figure)
-            if not stand_in or _waiting(jobs_fd):
-                continue
-            t = np.linspace(0.0, 1.0, 3)
             with warnings.catch_warnings(), np.errstate(all="ignore"):
                 warnings.simplefilter("ignore")
-                figure.fill(t, {n: t for n in _used_signals(job.options["panels"])})
+                figure.fill(t, dict.fromkeys(names, t))
                 figure.fig.savefig(io.BytesIO(), format="png", pil_kwargs=_PNG)
-        except Exception:  # drawn from scratch later, its error reported then
-            prepared.pop(str(job.path), None)
-            continue
-    return prepared
+        except Exception:
+            del prepared[path]
+
+
+def worth_a_stand_in(end: float, now: float, busy: bool) -> bool:
+    """Whether to draw the prepared figures with stand-in data now (~0.2 s of CPU, saving ~0.06 s after the run):
+    only on a core of its own (not ``busy``) and when the run is predicted to end (``end``, monotonic s) at least
+    :data:`STAND_IN_S` after ``now``, so that it never delays the real figures."""
+    return not busy and end - now >= STAND_IN_S
 
 
 def _draw(job: Any, prepared: dict[str, tuple[Any, Any]]) -> str:
@@ -192,7 +210,11 @@ def _serve(jobs_fd: int, reply_fd: int) -> None:
                 early = f"cannot import or use matplotlib: {_one_line(exc)}"
             busy = contended(time.perf_counter() - wall, time.process_time() - cpu)
         if kind == "prepare":
-            prepared = _prepare(jobs, jobs_fd, stand_in=not busy) if early is None else {}
+            prepared = _prepare(jobs) if early is None else {}
+            continue
+        if kind == "tick":  # halfway through the loop: jobs is the run's predicted end (time.monotonic(), s)
+            if prepared and worth_a_stand_in(jobs, time.monotonic(), busy):
+                _stand_in(prepared, jobs_fd)
             continue
         done: list[str] = []
         reply: tuple[str, str | None] = ("ok", None)
@@ -226,6 +248,13 @@ class PlotWorker:
             raise RuntimeError("PlotWorker.prepare: figures already submitted or worker closed")
         with contextlib.suppress(BrokenPipeError):  # a dead worker: wait() says so
             _send(self._jobs_fd, ("prepare", list(jobs)))
+
+    def tick(self, remaining: float) -> None:
+        """Say that the run is predicted to end in ``remaining`` s (sent halfway through its loop): the worker
+        draws its prepared figures with stand-in data if there is time for it (:func:`worth_a_stand_in`)."""
+        if self._jobs_fd is not None:
+            with contextlib.suppress(BrokenPipeError):
+                _send(self._jobs_fd, ("tick", time.monotonic() + remaining))
 
     def submit(self, jobs: Sequence[Any]) -> list[Path]:
         """Send the figures to draw (:class:`~orchestration.plots.FigureJob`); returns their files.

@@ -125,7 +125,7 @@ def test_in_one_process_the_worker_draws_what_the_run_draws_and_is_reaped(s1_fil
 
 def test_a_prepared_figure_is_the_figure_drawn_afresh_and_other_units_are_drawn_afresh(
         s1_file: Path, tmp_path: Path) -> None:
-    from orchestration.plot_worker import _draw, _prepare
+    from orchestration.plot_worker import _draw, _prepare, _stand_in
 
     system = build_system(load_scenario(s1_file), emit_warnings=False)
     t = np.linspace(0.0, 40.0, 4001)
@@ -135,28 +135,41 @@ def test_a_prepared_figure_is_the_figure_drawn_afresh_and_other_units_are_drawn_
     (job,) = figure_jobs(system.plots, tmp_path / "a", t, signals, units)
     reference = render(job).read_bytes()
     (announced,) = figure_jobs(system.plots, tmp_path / "a", None, None, units)
+
+    def drawn(prepared: dict) -> bytes:
+        job.path.unlink()
+        path = Path(_draw(job, prepared))
+        assert prepared == {}
+        return path.read_bytes()
+
+    # built, drawn once with stand-in data, then filled: the same figure
     prepared = _prepare([announced])
     assert list(prepared) == [str(job.path)]
-    job.path.unlink()
-    assert Path(_draw(job, prepared)).read_bytes() == reference and prepared == {}
-    # the run's figures already waiting: prepared without the stand-in drawing, the same figure
+    _stand_in(prepared)
+    assert drawn(prepared) == reference
+    # built, no stand-in drawing (a busy machine, or no time left): the same figure
+    assert drawn(_prepare([announced])) == reference
+    # the run's figures already waiting: the stand-in drawing is skipped
+    prepared = _prepare([announced])
     r, w = os.pipe()
     os.write(w, b"x")
     try:
-        prepared = _prepare([announced], r)
+        _stand_in(prepared, r)
     finally:
         os.close(r)
         os.close(w)
-    job.path.unlink()
-    assert Path(_draw(job, prepared)).read_bytes() == reference
-    # a busy machine: prepared without the stand-in drawing, the same figure
-    prepared = _prepare([announced], stand_in=False)
-    job.path.unlink()
-    assert Path(_draw(job, prepared)).read_bytes() == reference
+    assert drawn(prepared) == reference
     # prepared with other units (other legend labels): drawn afresh, still the same figure
     prepared = _prepare(figure_jobs(system.plots, tmp_path / "a", None, None, {n: "furlong" for n in units}))
+    _stand_in(prepared)
     job.path.unlink()
     assert Path(_draw(job, prepared)).read_bytes() == reference
+
+
+def test_a_stand_in_drawing_only_with_time_left_on_a_free_core() -> None:
+    assert plot_worker.worth_a_stand_in(end=10.5, now=10.0, busy=False)
+    assert not plot_worker.worth_a_stand_in(end=10.1, now=10.0, busy=False)  # the run ends before it would
+    assert not plot_worker.worth_a_stand_in(end=20.0, now=10.0, busy=True)  # the core is shared
 
 
 def test_a_worker_that_does_not_answer_is_killed_after_the_time_limit_and_reaped() -> None:
