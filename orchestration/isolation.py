@@ -27,8 +27,13 @@ never be released in the child), when ``python`` is given, or with ``UUV_COSIM_W
 
 Placement (:class:`_Group`): from a run's first step the master and every worker run on one CPU,
 the master's (a round trip is then a local context switch instead of a cross-CPU wake-up, which
-costs tens of µs in a virtual machine); the master's CPU mask is restored when the last isolated
-slave closes; ``UUV_COSIM_PLACEMENT=off`` leaves the masks to the scheduler.
+costs tens of µs in a virtual machine). Under a parallel master (Jacobi), after a probe of
+``PROBE_STEPS`` steps, a worker whose steps cost more than :data:`HEAVY_STEP` of CPU time moves to
+another CPU if the machine is otherwise idle, and from then on takes its steps from a control
+block at the start of the shared buffer, spinning on its sequence number (``isolation_worker.WORKER_SPIN``
+before it sleeps on the socket), while the master steps the other FMUs and then spins on the
+reply (:data:`MASTER_SPIN`): no wake-up on the hot path. The master's CPU mask is restored when
+the last isolated slave closes; ``UUV_COSIM_PLACEMENT=off`` leaves the masks to the scheduler.
 
 Faults. A worker that ends (a signal, an exit status: a crash in native code, ``os._exit``) is an
 :class:`IsolatedProcessError` naming the component, the FMI call, the simulation time and the
@@ -68,7 +73,38 @@ import numpy as np
 
 from . import errors as _errors
 from .errors import FMUCallError, SimulationFault
-from .isolation_worker import GET_FAILED, HOT, HOT_FRAME, OK, OP_GET, OP_STEP, SLOW, STEP_FRAME, STEP_REPLY, Channel
+from .isolation_worker import (
+    ASLEEP_POLL,
+    C_DIRTY,
+    C_H,
+    C_MASTER_ASLEEP,
+    C_OP,
+    C_SEQ,
+    C_T,
+    CTL_BYTES,
+    FRAME,
+    GET_FAILED,
+    HOT,
+    HOT_FRAME,
+    OK,
+    OP_GET,
+    OP_SOCKET,
+    OP_STEP,
+    PROBE_STEPS,
+    SLOW,
+    SPIN_AFTER,
+    STEP_FRAME,
+    STEP_REPLY,
+    W_ASLEEP,
+    W_BUSY,
+    W_END,
+    W_REPLY,
+    W_STATUS,
+    W_STEPS,
+    W_TIME,
+    WAKE,
+    Channel,
+)
 from .scenario import ISOLATION_MODES
 from .signals import signal_name
 from .system import FMUInterface, StartValue, Variable
@@ -80,6 +116,11 @@ LOAD_TIMEOUT_MIN = 60.0
 """s: least time allowed for starting the worker and loading the FMU when a call limit is set."""
 CLOSE_TIMEOUT = 10.0
 """s: time allowed for terminate/free at the end before the worker is killed."""
+MASTER_SPIN = 2e-3
+"""s: how long the master watches the control block for a spinning worker's reply before it sleeps."""
+HEAVY_STEP = 30e-6
+"""s: CPU time per step (mean of the first PROBE_STEPS) above which, under a parallel master, a worker
+steps on another CPU than the master's, spinning (:class:`_Group`)."""
 _STDERR_TAIL = 2000
 _LIVE: weakref.WeakSet = weakref.WeakSet()
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[1])
@@ -255,6 +296,12 @@ class IsolatedSlave:
         self._get_error: BaseException | None = None
         self._dirty = False
         self._mm: Any = None
+        self._q: Any = None     # the control block (uint64 / float64 slots, isolation_worker.CTL_BYTES)
+        self._d: Any = None
+        self._spin = 0          # 0: commands on the socket; 1: spin mode asked with the step in flight; 2: on
+        self._seq = 0           # sequence number of the last command put in the control block
+        self._steps = 0
+        self._spread = False    # the placement policy moved the worker to another CPU: spin mode from the next step
         self._out = self._inp = self._shm_out = self._shm_in = np.empty(0)
         self._call3 = f"fmi{interface.fmi_version[0]}"
         self._step_call, self._get_call = f"{self._call3}DoStep", f"{self._call3}Get"  # named once, not per step
@@ -336,13 +383,12 @@ class IsolatedSlave:
 
     def _wait(self, call: str, t: float | None, limit: float | None) -> bytes:
         """The worker's reply to ``call`` (raises its exception, or the fault of its death or time-out)."""
-        conn = self._conn
         try:
-            if limit is not None and not conn.wait(limit):
-                raise self._died(call, t, timed_out=limit)
-            reply = conn.recv()
+            reply = self._recv(limit)
         except (EOFError, OSError) as exc:
             raise self._died(call, t) from exc
+        if reply is None:
+            raise self._died(call, t, timed_out=limit)
         if reply[:1] == OK:
             return reply[1:]
         if reply[:1] == GET_FAILED:
@@ -350,6 +396,32 @@ class IsolatedSlave:
             self._get_error = self._rebuild(pickle.loads(reply[n:]), self._get_call)
             return reply[1:n]
         raise self._rebuild(pickle.loads(reply[1:]), call)
+
+    def _recv(self, limit: float | None) -> bytes | None:
+        """The next message but the wake-ups (:data:`WAKE`), None when none came within ``limit`` s."""
+        conn = self._conn
+        deadline = None if limit is None else _time.monotonic() + limit
+        while True:
+            if deadline is not None and not conn.wait(max(0.0, deadline - _time.monotonic())):
+                return None
+            reply = conn.recv()
+            if reply != WAKE:
+                return reply
+
+    def _post(self, data: bytes, fds: list[int] | None = None) -> None:
+        """Send a message; in spin mode after its announcement in the control block (the worker watches it)."""
+        if self._spin == 2:
+            self._command(OP_SOCKET)
+        self._conn.send(data, fds)
+
+    def _command(self, op: int) -> None:
+        """Publish command ``op`` in the control block (its fields written before), waking the worker if it sleeps."""
+        q = self._q
+        q[C_OP] = op
+        self._seq += 1
+        q[C_SEQ] = self._seq  # after the fields (x86: stores are seen in order)
+        if q[W_ASLEEP]:
+            self._conn.send(WAKE)
 
     def _rebuild(self, info: Mapping[str, Any], call: str) -> BaseException:
         exc = rebuild_exception(info, self.name, call)
@@ -362,7 +434,7 @@ class IsolatedSlave:
         if self._deferred is not None:
             self._await_deferred()
         try:
-            self._conn.send(data, fds)
+            self._post(data, fds)
         except (OSError, ValueError) as exc:
             raise self._died(call, t) from exc
 
@@ -407,11 +479,13 @@ class IsolatedSlave:
             raise ValueError("bind: buffers must be float64 views matching the variable lists")
         self._check_alive()
         n_in, n_out = len(writes), len(reads)
-        size = max(8, 8 * (n_in + n_out))
+        size = CTL_BYTES + 8 * (n_in + n_out)
         fd = _memfd(size)
         try:
             self._mm = mmap.mmap(fd, size)
-            buf = np.frombuffer(self._mm, dtype=np.float64, count=n_in + n_out)
+            ctl = memoryview(self._mm)[:CTL_BYTES]
+            self._q, self._d = ctl.cast("Q"), ctl.cast("d")
+            buf = np.frombuffer(self._mm, dtype=np.float64, count=n_in + n_out, offset=CTL_BYTES)
             self._shm_in, self._shm_out = buf[:n_in], buf[n_in:]
             self._out, self._inp = out, inp
             self._send(bytes([SLOW]) + pickle.dumps(("bind", list(reads), list(writes), check_finite)), "bind", None,
@@ -445,8 +519,8 @@ class IsolatedSlave:
         outputs read with the step are copied into ``out`` by :meth:`get` (no second round trip).
         """
         if (self._pending is not None or self._deferred is not None or self._dead is not None or self._closed
-                or self.timeout is not None or not _GROUP.placed):
-            self.step_begin(t, h)
+                or self.timeout is not None or not _GROUP.placed or self._spin):
+            self._begin(t, h)
             return self.step_end()
         # the usual step, inline: one packed command, one read of the 14-byte reply (~2 µs less than the general path)
         self.time = t
@@ -478,8 +552,17 @@ class IsolatedSlave:
         self._conn._rest = reply
         return None
 
+    @property
+    def apart(self) -> bool:
+        """The worker steps on another CPU than the master's (placement policy): begin its steps first."""
+        return self._spin != 0
+
     def step_begin(self, t: float, h: float) -> None:
         """Send the step (set, ``doStep``, get) and return at once: a master steps several workers in parallel."""
+        _GROUP.parallel = True
+        self._begin(t, h)
+
+    def _begin(self, t: float, h: float) -> None:
         self._check_alive()
         self._finish_pending()
         if not _GROUP.placed:
@@ -488,7 +571,20 @@ class IsolatedSlave:
         if self._deferred is not None:
             self._await_deferred()
         try:
-            self._conn.sock.sendall(HOT_FRAME.pack(HOT.size, OP_STEP, self._dirty, t, h))
+            if self._spin == 2:
+                q, d = self._q, self._d
+                q[C_DIRTY] = self._dirty
+                d[C_T] = t
+                d[C_H] = h
+                self._command(OP_STEP)
+            else:
+                self._steps += 1
+                if self._steps == PROBE_STEPS + 1:
+                    _GROUP.probe()
+                if self._spread:
+                    self._spin = 1  # the worker spins after this step; the next ones go by the control block
+                op = OP_STEP | SPIN_AFTER if self._spin else OP_STEP
+                self._conn.sock.sendall(HOT_FRAME.pack(HOT.size, op, self._dirty, t, h))
         except (OSError, ValueError) as exc:
             raise self._died(self._step_call, t) from exc
         self._dirty = False
@@ -500,7 +596,11 @@ class IsolatedSlave:
             raise SimulationFault(f"component '{self.name}': step_end without step_begin", component=self.name)
         call, t = self._pending
         conn = self._conn
-        if self.timeout is None and not conn._rest:  # the usual reply, read at once (as in step)
+        if self._spin == 2:
+            return self._control_reply(call, t)
+        if self._spin == 1:
+            self._spin = 2
+        elif self.timeout is None and not conn._rest:  # the usual reply, read at once (as in step)
             try:
                 reply = conn.sock.recv(STEP_FRAME.size)
             except OSError as exc:
@@ -514,6 +614,46 @@ class IsolatedSlave:
         end, self.time = STEP_REPLY.unpack(self._wait(call, t, self.timeout))
         self._fresh = True
         return bool(end)
+
+    def _control_reply(self, call: str, t: float) -> bool:
+        """The reply to the step in the control block: watched :data:`MASTER_SPIN` s, then slept for."""
+        q = self._q
+        if q[W_REPLY] != self._seq:
+            clock = _time.perf_counter
+            started = clock()
+            until = started + MASTER_SPIN
+            while q[W_REPLY] != self._seq and clock() < until:
+                pass
+            if q[W_REPLY] != self._seq:
+                self._sleep_for_reply(call, t, started)
+        self._pending = None
+        if q[W_STATUS] == 0:
+            self.time = self._d[W_TIME]
+            self._fresh = True
+            return bool(q[W_END])
+        end, self.time = STEP_REPLY.unpack(self._wait(call, t, self.timeout))  # the failure, on the socket
+        self._fresh = True
+        return bool(end)
+
+    def _sleep_for_reply(self, call: str, t: float, started: float) -> None:
+        """Sleep on the socket (``C_MASTER_ASLEEP``: the worker sends WAKE) until the reply, the end, the limit."""
+        q, conn, limit = self._q, self._conn, self.timeout
+        q[C_MASTER_ASLEEP] = 1
+        try:
+            while q[W_REPLY] != self._seq:
+                if limit is not None and _time.perf_counter() - started > limit:
+                    raise self._died(call, t, timed_out=limit)
+                if conn.wait(ASLEEP_POLL):
+                    try:
+                        msg = conn.recv()
+                    except (EOFError, OSError) as exc:
+                        raise self._died(call, t) from exc
+                    if msg != WAKE:  # a failure, sent just before the reply's number: read after it
+                        conn._rest = FRAME.pack(len(msg)) + msg + conn._rest
+                        while q[W_REPLY] != self._seq and self._proc.poll() is None:
+                            pass
+        finally:
+            q[C_MASTER_ASLEEP] = 0
 
     def get(self) -> None:
         """Read the bound variables into ``out`` (those read with the step, or one get round trip)."""
@@ -570,24 +710,19 @@ class IsolatedSlave:
         try:
             if self._dead is None and self._proc.poll() is None:
                 try:
-                    conn = self._conn
                     if self._deferred is not None:
                         self._deferred = None
-                        if conn.wait(CLOSE_TIMEOUT):
-                            conn.recv()
+                        self._recv(CLOSE_TIMEOUT)
                     if self._pending is not None:
                         self._pending = None
-                        if conn.wait(CLOSE_TIMEOUT):
-                            conn.recv()
-                    conn.send(bytes([SLOW]) + pickle.dumps(("state",)))
-                    if conn.wait(CLOSE_TIMEOUT):
-                        reply = conn.recv()
-                        if reply[:1] == OK:
-                            self._last_state = pickle.loads(reply[1:])
-                            self.log = list(self._last_state.get("log", self.log))
-                    conn.send(bytes([SLOW]) + pickle.dumps(("close",)))
-                    if conn.wait(CLOSE_TIMEOUT):
-                        conn.recv()
+                        self._close_pending()
+                    self._post(bytes([SLOW]) + pickle.dumps(("state",)))
+                    reply = self._recv(CLOSE_TIMEOUT)
+                    if reply is not None and reply[:1] == OK:
+                        self._last_state = pickle.loads(reply[1:])
+                        self.log = list(self._last_state.get("log", self.log))
+                    self._post(bytes([SLOW]) + pickle.dumps(("close",)))
+                    self._recv(CLOSE_TIMEOUT)
                     self._proc.wait(timeout=CLOSE_TIMEOUT)
                 except (OSError, EOFError, ValueError, subprocess.TimeoutExpired):
                     pass
@@ -607,8 +742,25 @@ class IsolatedSlave:
             self._cleanup_files()
             _LIVE.discard(self)
 
+    def _close_pending(self) -> None:
+        """At close: the reply to the step in flight, dropped (the control block's, and its failure if any)."""
+        if self._spin != 2:
+            self._recv(CLOSE_TIMEOUT)
+            return
+        deadline = _time.monotonic() + CLOSE_TIMEOUT
+        while self._q[W_REPLY] != self._seq:
+            if _time.monotonic() > deadline or self._proc.poll() is not None:
+                raise subprocess.TimeoutExpired("isolated FMU worker", CLOSE_TIMEOUT)
+            _time.sleep(1e-4)
+        if self._q[W_STATUS] != 0:
+            self._recv(CLOSE_TIMEOUT)
+
     def _release_buffer(self) -> None:
         self._shm_in = self._shm_out = np.empty(0)
+        for view in (self._q, self._d):
+            if view is not None:
+                view.release()
+        self._q = self._d = None
         if self._mm is not None:
             with contextlib.suppress(BufferError, ValueError):
                 self._mm.close()
@@ -638,6 +790,78 @@ def _current_cpu() -> int | None:
         return None
 
 
+OTHER_BUSY_MAX = 0.25
+"""Busy fraction (other work) above which a CPU is not given a spinning worker (:meth:`_Group.probe`)."""
+
+
+def _cpu_times() -> dict[int, tuple[int, int]]:
+    """Per CPU: (busy, total) clock ticks since boot (``/proc/stat``; idle and iowait are not busy); {} unknown."""
+    out = {}
+    try:
+        with open("/proc/stat") as fh:
+            for line in fh:
+                if line.startswith("cpu") and line[3:4].isdigit():
+                    name, *ticks = line.split()
+                    t = [int(x) for x in ticks[:8]]
+                    out[int(name[3:])] = (sum(t) - t[3] - t[4], sum(t))
+    except (OSError, ValueError, IndexError):
+        return {}
+    return out
+
+
+def _process_ticks(pids: Sequence[int | str | None]) -> int:
+    """Sum of the CPU time (user + system, every thread) of processes ``pids``, clock ticks (those gone: 0)."""
+    total = 0
+    for pid in pids:
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            with open(f"/proc/{pid}/stat", "rb") as fh:
+                stat = fh.read()
+            fields = stat[stat.rindex(b")") + 2:].split()
+            total += int(fields[11]) + int(fields[12])
+    return total
+
+
+def _others_load(before: dict[int, tuple[int, int]], after: dict[int, tuple[int, int]], ours_before: int,
+                 ours_after: int, cpus: Collection[int]) -> float:
+    """CPUs' worth of work other than the run's own on ``cpus`` between two :func:`_cpu_times` (1.0: unknown)."""
+    spans = [after[c][1] - before[c][1] for c in cpus if c in after and c in before]
+    if not spans or min(spans) <= 0:
+        return 1.0
+    busy = sum(after[c][0] - before[c][0] for c in cpus if c in after and c in before)
+    return max(0.0, busy - (ours_after - ours_before)) * len(spans) / sum(spans)
+
+
+def _mean_step(slave: IsolatedSlave) -> float:
+    """Mean CPU time of the worker's first steps (s; 0 when unknown), measured by the worker."""
+    q, d = slave._q, slave._d
+    return d[W_BUSY] / q[W_STEPS] if q is not None and q[W_STEPS] else 0.0
+
+
+def _one_blas_thread() -> Any:
+    """Limit the BLAS libraries loaded in the master to one thread (threadpoolctl): the limiter, or None.
+
+    The master placed on one CPU gains nothing from the BLAS threads of its in-process FMUs, which
+    spin on the other CPUs between calls (OpenBLAS: every step, so for the whole run).
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+
+        return threadpool_limits(1, user_api="blas")
+    except Exception:  # threadpoolctl missing, or a library it cannot drive: left alone
+        return None
+
+
+def _set_affinity(pid: int | None, cpus: set[int]) -> bool:
+    """Pin process ``pid`` (its first thread: those it starts later inherit the mask) to ``cpus``; False: gone."""
+    if pid is None:
+        return False
+    try:
+        os.sched_setaffinity(pid, cpus)
+    except OSError:  # a worker that just died: its fault comes with the next call
+        return False
+    return True
+
+
 class _Group:
     """The isolated slaves of this (master) process, and the CPUs their processes run on: the placement policy.
 
@@ -645,9 +869,9 @@ class _Group:
     their FMUs in parallel), the master and every worker run on one CPU, the one the master ran
     on last (of those in its affinity mask). A round trip to a worker on the same CPU is a local
     context switch (~3 µs here); to one on another CPU of a virtual machine it costs tens of µs
-    (the wake-up of an idle virtual CPU), more than any FMU of S1 but the MPC does in a step, so
-    that spreading the workers of a parallel master (Jacobi) over the CPUs was slower than this
-    (docs/fault_containment.md, "Where the workers run").
+    (the wake-up of an idle virtual CPU), more than any FMU of S1 but the MPC does in a step.
+    Under a parallel master (Jacobi) :meth:`probe` then moves the heavy workers to the other
+    CPUs, where they spin instead of sleeping (docs/fault_containment.md, "Where the workers run").
 
     Nothing is done with one CPU in the mask, or with ``UUV_COSIM_PLACEMENT=off``. The master's
     mask is restored when the last isolated slave closes (sweeps and tests reuse the process);
@@ -660,6 +884,12 @@ class _Group:
         self.saved: set[int] | None = None
         self.cpus: set[int] | None = None
         self.master = 0  # the thread placed (0: the caller), whose mask is restored at the end
+        self.parallel = False  # the master steps several slaves at once (step_begin/step_end: Jacobi)
+        self.probed = False
+        self.blas: Any = None  # the master's BLAS thread limits to restore (threadpoolctl), while placed
+        self.stat: dict[int, tuple[int, int]] = {}  # per CPU (busy, total) clock ticks at the placement
+        self.ticks = 0  # CPU time of the run's own processes at the placement, clock ticks
+        self.spread_out: list[IsolatedSlave] = []  # the members moved to another CPU (spinning)
 
     def join(self, slave: IsolatedSlave) -> None:
         """``slave`` is bound (its worker loaded): a member until it closes."""
@@ -679,15 +909,43 @@ class _Group:
 
         here = _current_cpu()
         self.saved, self.cpus = set(mask), {here if here in mask else min(mask)}
+        self.stat, self.ticks = _cpu_times(), self._ticks()
         self.master = threading.get_native_id()  # affinity is per thread: the one stepping the run
         self._pin(self.master)
         for m in self.members:
             self._pin(m.pid)
 
+    def probe(self) -> None:
+        """Once per run, when a member has made PROBE_STEPS steps: which workers go to another CPU and spin.
+
+        Under a parallel master, when the group is placed and the machine was otherwise idle during
+        the probe (the CPUs' busy time from ``/proc/stat`` less the run's own processes' less than
+        :data:`OTHER_BUSY_MAX` of a CPU): the workers whose steps took more than :data:`HEAVY_STEP`
+        of CPU time on average, heaviest first, one per CPU of the master's mask but its own. The
+        master's BLAS libraries are then held to one thread (their spinning threads would take the
+        CPU of the spinning worker).
+        """
+        if self.probed or not self.parallel or self.saved is None or self.cpus is None:
+            return
+        self.probed = True
+        others = sorted(self.saved - self.cpus)
+        if not others or _others_load(self.stat, _cpu_times(), self.ticks, self._ticks(), self.saved) > OTHER_BUSY_MAX:
+            return
+        heavy = sorted((m for m in self.members if _mean_step(m) > HEAVY_STEP), key=_mean_step, reverse=True)
+        for cpu, m in zip(others, heavy, strict=False):
+            if _set_affinity(m.pid, {cpu}):
+                m._spread = True
+                self.spread_out.append(m)
+        if self.spread_out:
+            self.blas = _one_blas_thread()
+
+    def _ticks(self) -> int:
+        """CPU time of the master and the members' workers so far, clock ticks."""
+        return _process_ticks(["self", *(m.pid for m in self.members)])
+
     def _pin(self, pid: int | None) -> None:
         if pid is not None and self.cpus is not None:
-            with contextlib.suppress(OSError):  # a worker that just died: its fault comes with the next call
-                os.sched_setaffinity(pid, self.cpus)
+            _set_affinity(pid, self.cpus)
 
     def leave(self, slave: IsolatedSlave) -> None:
         """``slave`` is closed; the last one out restores the master's CPU mask."""
@@ -697,7 +955,11 @@ class _Group:
             if self.saved is not None:
                 with contextlib.suppress(OSError):
                     os.sched_setaffinity(self.master, self.saved)
+            if self.blas is not None:
+                with contextlib.suppress(Exception):
+                    self.blas.restore_original_limits()
             self.saved, self.cpus, self.placed, self.master = None, None, False, 0
+            self.parallel, self.probed, self.spread_out, self.stat, self.blas = False, False, [], {}, None
 
 
 _GROUP = _Group()

@@ -14,8 +14,18 @@ socket pair (for :func:`main`: its descriptor ``FD`` on the command line). Messa
   (the master raises that error at its ``get``, where in-process hosting raises it); ``GET`` is
   set (when dirty) and get.
 
-The value buffer is shared memory (a ``memfd``): float64 ``[inputs | outputs]``; the FMUSlave is
-bound to views of it, so its batched FMI calls read and write the shared pages in place.
+The value buffer is shared memory (a ``memfd``): a control block of :data:`CTL_BYTES`, then float64
+``[inputs | outputs]``; the FMUSlave is bound to views of it, so its batched FMI calls read and
+write the shared pages in place. Spin mode (asked by the master with :data:`SPIN_AFTER` on a step,
+when the placement policy has moved the worker to a CPU of its own): the master writes a step's
+``dirty, t, h`` into the control block and then its sequence number; the worker, which watches
+that number for :data:`WORKER_SPIN` s after each command, steps and writes the reply (status, end
+request, time, then the reply's number); a failure's description still travels on the socket.
+Whichever side sleeps on the socket says so in the block and the other sends :data:`WAKE`; as
+"I sleep" and "a command is there" can pass each other (x86 orders a store before a later load
+only with a fence), a sleeper looks at the block again every :data:`ASLEEP_POLL` s. Other commands
+in spin mode are announced in the block (``OP_SOCKET``) and sent on the socket. The first
+:data:`PROBE_STEPS` steps' CPU time is measured by the worker (the policy's input).
 Replies: ``b"\\x00"`` (done) or ``b"\\x01"`` + a pickled description of the exception, which the
 parent turns back into the same exception (:func:`describe_exception`).
 
@@ -35,6 +45,7 @@ import pickle
 import signal
 import struct
 import sys
+import time
 from typing import Any, NoReturn
 
 HOT = struct.Struct("<BBdd")
@@ -45,6 +56,25 @@ STEP_REPLY = struct.Struct("<Bd")
 """After ``OK`` in the reply to STEP: the slave's ``step`` result (1: the FMU asked to end) and its time, s."""
 SLOW = 0xFF
 """First byte of a pickled slow command (never a hot opcode)."""
+WAKE = b"\x03"
+"""A message that only wakes the other end (spin mode: it was asleep on the socket); read and dropped."""
+
+# The control block at the start of the shared buffer (uint64 / float64 slots; the values follow it).
+# The master writes the first cache lines, the worker the ones from W_REPLY on (never the same line).
+CTL_BYTES = 256
+C_SEQ, C_OP, C_DIRTY, C_T, C_H, C_MASTER_ASLEEP = range(6)
+W_REPLY, W_STATUS, W_END, W_TIME, W_ASLEEP, W_BUSY, W_STEPS = range(16, 23)
+OP_SOCKET = 3
+SPIN_AFTER = 0x10
+"""Flag of a hot opcode on the socket: after this step, the worker takes its commands from the control block."""
+"""Control-block opcode: the command is the next message on the socket (a slow call, a get)."""
+PROBE_STEPS = 100
+"""Steps whose CPU time the worker measures (W_BUSY, s, over W_STEPS): the placement policy's input."""
+WORKER_SPIN = 2e-3
+"""s: how long a worker in spin mode watches the control block for the next command before it sleeps."""
+ASLEEP_POLL = 1e-3
+"""s: the longest sleep of a side in spin mode before it looks at the control block again (a wake-up
+message lost to the race between "I sleep" and "a command is there" costs at most this)."""
 
 
 def describe_exception(exc: BaseException) -> dict[str, Any]:
@@ -162,6 +192,10 @@ class _Worker:
         self.conn = conn
         self.slave: Any = None
         self.mm: mmap.mmap | None = None
+        self.q: Any = None     # the control block as uint64 slots (memoryview), after bind
+        self.d: Any = None     # ... and as float64 slots
+        self.done = 0          # sequence number of the last command taken from the control block
+        self.spin = False      # spin mode: commands come through the control block
 
     def load(self, name: str, fmu: str, interface: Any, options: dict[str, Any]) -> None:
         from .slave import FMUSlave
@@ -175,50 +209,142 @@ class _Worker:
             raise ValueError("bind: the shared value buffer did not come with the command")
         fd = self.conn.fds.pop()
         n_in, n_out = len(writes), len(reads)
-        self.mm = mmap.mmap(fd, max(8, 8 * (n_in + n_out)))
+        self.mm = mmap.mmap(fd, CTL_BYTES + 8 * (n_in + n_out))
         os.close(fd)
-        buf = np.frombuffer(self.mm, dtype=np.float64, count=n_in + n_out)
+        ctl = memoryview(self.mm)[:CTL_BYTES]
+        self.q, self.d = ctl.cast("Q"), ctl.cast("d")
+        buf = np.frombuffer(self.mm, dtype=np.float64, count=n_in + n_out, offset=CTL_BYTES)
         self.slave.bind(reads, buf[n_in:], writes, buf[:n_in], check_finite)
 
     def serve(self) -> None:
         """Answer commands until ``close`` or the end of the connection."""
-        conn = self.conn
-        recv, send, sendall = conn.recv, conn.send, conn.sock.sendall
-        unpack = HOT.unpack
         while True:
             try:
-                msg = recv()
+                msg = self.next_command()
             except (EOFError, OSError):
                 self.finish()
                 return
+            if msg is None:  # a step in the control block (spin mode)
+                self.control_step()
+            elif not self.handle(msg):
+                return
+
+    def next_command(self) -> bytes | None:
+        """The next message on the socket, or None when the next command is a step in the control block.
+
+        In spin mode (asked with :data:`SPIN_AFTER`) the worker watches the control block for
+        :data:`WORKER_SPIN` s, then sleeps on the socket (flag ``W_ASLEEP``: the master then sends
+        :data:`WAKE`), looking at the block again every :data:`ASLEEP_POLL` s.
+        """
+        q, conn = self.q, self.conn
+        if not self.spin:
+            msg = conn.recv()
+            while msg == WAKE:
+                msg = conn.recv()
+            return msg
+        while True:
+            if q[C_SEQ] != self.done:
+                self.done = q[C_SEQ]
+                if q[C_OP] != OP_SOCKET:
+                    return None
+                msg = conn.recv()  # the command follows on the socket (sent after the sequence number)
+                while msg == WAKE:
+                    msg = conn.recv()
+                return msg
+            clock = time.perf_counter
+            until = clock() + WORKER_SPIN
+            while q[C_SEQ] == self.done and clock() < until:
+                pass
+            if q[C_SEQ] != self.done:
+                continue
+            q[W_ASLEEP] = 1
             try:
-                if msg[0] != SLOW:
-                    op, dirty, t, h = unpack(msg)
-                    slave = self.slave
-                    if dirty:
-                        slave.set()
-                    if op != OP_STEP:
-                        slave.get()
-                        send(OK)
-                        continue
-                    end = slave.step(t, h)
-                    done = STEP_REPLY.pack(bool(end), slave.time)
-                    try:
-                        slave.get()
-                    except BaseException as exc:  # the step succeeded: the get's error belongs to get()
-                        send(GET_FAILED + done + pickle.dumps(describe_exception(exc)))
-                        continue
-                    sendall(STEP_FRAME.pack(STEP_FRAME.size - 4, OK, bool(end), slave.time))
-                    continue
-                name, *args = pickle.loads(msg[1:])
-                if name == "close":
-                    self.finish()
-                    send(OK)
-                    return
-                result = self.slow(name, args)
-                send(OK + pickle.dumps(result))
-            except BaseException as exc:  # every failure goes back to the parent, described
-                send(ERROR + pickle.dumps(describe_exception(exc)))
+                while q[C_SEQ] == self.done:
+                    if conn.wait(ASLEEP_POLL):
+                        msg = conn.recv()
+                        if msg != WAKE:  # (never: in spin mode every command comes with a sequence number)
+                            return msg
+            finally:
+                q[W_ASLEEP] = 0
+
+    def handle(self, msg: bytes) -> bool:
+        """Answer one message from the socket; False after ``close``."""
+        conn = self.conn
+        try:
+            if msg[0] != SLOW:
+                op, dirty, t, h = HOT.unpack(msg)
+                if op & SPIN_AFTER:
+                    op &= ~SPIN_AFTER
+                    self.spin = self.q is not None
+                slave = self.slave
+                if dirty:
+                    slave.set()
+                if op != OP_STEP:
+                    slave.get()
+                    conn.send(OK)
+                    return True
+                end, failed = self.step_and_get(t, h)
+                if failed is not None:
+                    conn.send(GET_FAILED + STEP_REPLY.pack(bool(end), slave.time) + failed)
+                else:
+                    conn.sock.sendall(STEP_FRAME.pack(STEP_FRAME.size - 4, OK, bool(end), slave.time))
+                return True
+            name, *args = pickle.loads(msg[1:])
+            if name == "close":
+                self.finish()
+                conn.send(OK)
+                return False
+            result = self.slow(name, args)
+            conn.send(OK + pickle.dumps(result))
+        except BaseException as exc:  # every failure goes back to the parent, described
+            conn.send(ERROR + pickle.dumps(describe_exception(exc)))
+        return True
+
+    def step_and_get(self, t: float, h: float) -> tuple[bool, bytes | None]:
+        """``doStep`` and the get of the outputs: (the end request, the pickled get error or None).
+
+        The first :data:`PROBE_STEPS` steps' CPU time goes to ``W_BUSY`` (s) and ``W_STEPS``.
+        """
+        slave, q = self.slave, self.q
+        probe = q is not None and q[W_STEPS] < PROBE_STEPS
+        if probe:
+            c0 = time.thread_time()
+        end = slave.step(t, h)
+        failed = None
+        try:
+            slave.get()
+        except BaseException as exc:  # the step succeeded: the get's error belongs to get()
+            failed = pickle.dumps(describe_exception(exc))
+        if probe:
+            self.d[W_BUSY] += time.thread_time() - c0
+            q[W_STEPS] += 1
+        return bool(end), failed
+
+    def control_step(self) -> None:
+        """The step in the control block (set when dirty, ``doStep``, get), replied in the block.
+
+        A failure goes to the socket first (the master reads it there when ``W_STATUS`` says so),
+        then the reply's sequence number; the master gets :data:`WAKE` if it sleeps.
+        """
+        q, d, conn = self.q, self.d, self.conn
+        status, end = 0, False
+        try:
+            if q[C_DIRTY]:
+                self.slave.set()
+            end, failed = self.step_and_get(d[C_T], d[C_H])
+            if failed is not None:
+                conn.send(GET_FAILED + STEP_REPLY.pack(end, self.slave.time) + failed)
+                status = 2
+            else:
+                d[W_TIME] = self.slave.time
+        except BaseException as exc:
+            conn.send(ERROR + pickle.dumps(describe_exception(exc)))
+            status = 1
+        q[W_END] = end
+        q[W_STATUS] = status
+        q[W_REPLY] = self.done
+        if q[C_MASTER_ASLEEP]:
+            conn.send(WAKE)
 
     def slow(self, name: str, args: list) -> Any:
         s = self.slave
@@ -252,6 +378,21 @@ class _Worker:
             self.slave = None
 
 
+_ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def one_compute_thread() -> None:
+    """One thread for the BLAS and OpenMP libraries this worker loads (those its FMU imports; environment).
+
+    A worker is one of the run's processes sharing the CPUs, placed on one CPU: more threads there
+    only compete. (The libraries the master had loaded before the fork keep its setting: limiting
+    them here, with threadpoolctl, started their thread pools, whose threads then spin, and made
+    the MPC's first steps slower.)
+    """
+    for name in _ONE_THREAD:
+        os.environ[name] = "1"
+
+
 def _reset_signals() -> None:
     """The worker's signal handling: SIGINT ignored (the parent decides), the rest as in a fresh process."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -269,6 +410,7 @@ def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else argv
     _reset_signals()
     _die_with_parent()
+    one_compute_thread()
     import socket
 
     conn = Channel(socket.socket(fileno=int(args[0])), fds=True)
@@ -307,6 +449,7 @@ def forked_main(sock: Any, stderr_fd: int, tmp: str) -> NoReturn:
         os.closerange(3, keep)
         os.closerange(keep + 1, 1 << 20)
         os.environ["TMPDIR"] = tmp
+        one_compute_thread()
         tempfile.tempdir = None
         status = 0
         _Worker(Channel(sock, fds=True)).serve()

@@ -18,8 +18,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from orchestration import load_scenario, run
+from orchestration import isolation, load_scenario, run
 from orchestration.isolation import PLACEMENT_VARIABLE, WORKER_START_VARIABLE, isolating_factory, live_workers
+from orchestration.isolation_worker import PROBE_STEPS
 from orchestration.process_exit import temporary_folder
 
 pytestmark = [pytest.mark.integration,
@@ -61,9 +62,9 @@ def _watched_run(s1_file: Path, algorithm: str) -> tuple[Any, dict[str, list]]:
     return result, seen
 
 
-def _assert_equal(a: Any, b: Any) -> None:
+def _assert_equal(a: Any, b: Any, stop: float = STOP) -> None:
     assert a.ok and b.ok, (a.fault, b.fault)
-    assert a.steps_done == b.steps_done == round(STOP / 0.01)
+    assert a.steps_done == b.steps_done == round(stop / 0.01)
     np.testing.assert_array_equal(a.time, b.time)
     assert set(a.signals) == set(b.signals) and len(a.signals) > 40
     # the MPC's solve_time is its own wall-clock measurement; every other signal must be identical
@@ -173,3 +174,129 @@ def test_a_fault_on_the_inline_step_is_the_fault_of_the_general_path(s1_file: Pa
     differ = [n for n in inline.signals if n != "controller.solve_time"
               and not np.array_equal(inline[n], general[n], equal_nan=True)]
     assert differ == []
+
+
+# ---------------------------------------------------------------- under a parallel master: the heavy worker apart
+#
+# At the probe (the PROBE_STEPS-th step of the run) a parallel master (Jacobi) moves the workers whose steps took
+# more than HEAVY_STEP of CPU time to the other CPUs, where they spin on the shared control block, when the machine
+# was otherwise idle. The tests set that last condition (OTHER_BUSY_MAX: any load allowed), so that they do not
+# depend on what else runs on the machine; the CPU times are measured.
+
+LONG = 2.0  # s of S1: 200 steps, past the probe
+PROBE_T = PROBE_STEPS * 0.01
+
+
+@pytest.fixture
+def idle_machine(monkeypatch: pytest.MonkeyPatch) -> None:
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("needs two CPUs")
+    monkeypatch.setattr(isolation, "OTHER_BUSY_MAX", float("inf"))
+
+
+def _long(s1_file: Path, algorithm: str) -> Any:
+    sc = _s1(s1_file, algorithm)
+    sc.simulation.stop = LONG
+    return sc
+
+
+class _WatchApart(_Watch):
+    def get(self) -> None:
+        self._slave.get()
+        pid = self._slave.pid
+        self._seen.append((self._slave.time, os.sched_getaffinity(pid), os.sched_getaffinity(0), self._slave.apart))
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_a_parallel_master_steps_the_heavy_worker_on_another_cpu_with_equal_results(
+        s1_file: Path, algorithm: str, idle_machine: None) -> None:
+    """Jacobi: after the probe the MPC's worker (the heaviest by far) runs on a CPU that is not the master's, in
+    spin mode, the others stay on the master's CPU; Gauss-Seidel: all on one CPU to the end. Results: bit for bit
+    those of in-process hosting."""
+    mask = os.sched_getaffinity(0)
+    seen: dict[str, list] = {}
+    iso = isolating_factory("all")
+    result = run(_long(s1_file, algorithm), slave_factory=lambda n, i, f: _WatchApart(iso(n, i, f), seen))
+    inproc = run(_long(s1_file, algorithm))
+    _assert_equal(inproc, result, LONG)
+    assert live_workers() == [] and os.sched_getaffinity(0) == mask
+    after = {name: [row for row in rows if row[0] > PROBE_T + 0.015] for name, rows in seen.items()}
+    masters = {frozenset(master) for rows in after.values() for _, _, master, _ in rows}
+    assert len(masters) == 1  # the master stays on its one CPU
+    (master,) = masters
+    assert len(master) == 1
+    apart = {name for name, rows in after.items() if all(row[3] for row in rows)}
+    if algorithm == "gauss-seidel":
+        assert apart == set()
+        assert all(worker == master for rows in after.values() for _, worker, _, _ in rows)
+        return
+    assert "controller" in apart and "reference" not in apart
+    assert len(apart) <= len(mask) - 1  # one per other CPU
+    cpus = [frozenset(after[name][-1][1]) for name in apart]
+    assert len(set(cpus)) == len(cpus) and all(len(c) == 1 and not c & master for c in cpus)
+    for name, rows in after.items():
+        if name not in apart:
+            assert all(worker == master and not flag for _, worker, _, flag in rows)
+    before = [row for rows in seen.values() for row in rows if 0.0 < row[0] <= PROBE_T]
+    assert before and all(worker == master and not flag for _, worker, _, flag in before)
+
+
+@pytest.mark.parametrize("fault", ["discard", "raise", "nan", "exit", "signal", "hang"])
+def test_a_fault_in_spin_mode_is_the_fault_of_the_socket_path(s1_file: Path, fault_controller: Path, fault: str,
+                                                             idle_machine: None, monkeypatch: pytest.MonkeyPatch
+                                                             ) -> None:
+    """The faulty controller isolated under Jacobi, failing after the probe: stepping on the master's CPU through
+    the socket, or on another CPU through the control block (spin mode), the fault, its message and the results
+    up to it are the same; no worker is left."""
+    results, apart = {}, {}
+    for spin in (False, True):
+        monkeypatch.setattr(isolation, "HEAVY_STEP", 0.0 if spin else float("inf"))
+        sc = load_scenario(s1_file, replace={"controller": fault_controller}, algorithm="jacobi",
+                           set_values={"controller.fault": fault, "controller.fail_time": 1.5})
+        sc.simulation.stop = LONG
+        sc.metrics = []
+        seen: dict[str, list] = {}
+        iso = isolating_factory(["controller"], default_timeout=2.0 if fault == "hang" else None)
+        results[spin] = run(sc, slave_factory=lambda n, i, f, seen=seen, iso=iso: _WatchApart(iso(n, i, f), seen)
+                            if n == "controller" else iso(n, i, f))
+        apart[spin] = {flag for t, _, _, flag in seen["controller"] if t > PROBE_T + 0.015}
+        assert live_workers() == []
+    assert apart == {False: {False}, True: {True}}
+    socket, spin = results[False], results[True]
+    assert socket.status == spin.status == "fault"
+    assert type(socket.fault) is type(spin.fault) and str(socket.fault) == str(spin.fault)
+    assert str(spin.fault).startswith("component 'controller': ") and "t=1.5 s" in str(spin.fault)
+    assert socket.steps_done == spin.steps_done == 150
+    differ = [n for n in spin.signals if n != "controller.solve_time"
+              and not np.array_equal(socket[n], spin[n], equal_nan=True)]
+    assert differ == []
+
+
+def test_no_worker_goes_apart_when_other_work_keeps_the_cpus_busy(s1_file: Path) -> None:
+    """The probe's load check, not set by the test: with a busy loop on every CPU (other processes), the heavy
+    worker stays on the master's CPU (a spinning worker on a shared CPU would wait for it)."""
+    mask = os.sched_getaffinity(0)
+    if len(mask) < 2:
+        pytest.skip("needs two CPUs")
+    busy = []
+    for cpu in sorted(mask):
+        pid = os.fork()
+        if pid == 0:  # a busy loop on one CPU, until killed
+            try:
+                os.sched_setaffinity(0, {cpu})
+                while True:
+                    pass
+            finally:
+                os._exit(0)
+        busy.append(pid)
+    try:
+        seen: dict[str, list] = {}
+        iso = isolating_factory(["controller"])
+        result = run(_long(s1_file, "jacobi"), slave_factory=lambda n, i, f: _WatchApart(iso(n, i, f), seen)
+                     if n == "controller" else iso(n, i, f))
+    finally:
+        for pid in busy:
+            os.kill(pid, 9)
+            os.waitpid(pid, 0)
+    assert result.ok and seen["controller"][-1][0] == pytest.approx(LONG)
+    assert not any(flag for *_, flag in seen["controller"])
