@@ -5,7 +5,9 @@
 The whole command ``uuv-cosim run scenarios/s1_setpoint.toml --no-plots`` (40 s, 4000 steps, five
 FMUs), every FMU in-process or each in a worker process of its own (``--isolate all``), under
 Gauss-Seidel and Jacobi; the isolated runs also with the placement policy switched off
-(``UUV_COSIM_PLACEMENT=off``: the scheduler spreads the processes over the CPUs). One warm-up
+(``UUV_COSIM_PLACEMENT=off``: the scheduler spreads the processes over the CPUs); under Jacobi also
+the MPC alone isolated (``--isolate controller``: the policy moves its worker to the other CPU, where
+it steps while the master steps the four others). One warm-up
 round, then ``--repeats`` rounds interleaved (a loaded machine slows all alike); medians
 (min-max). Also the round trip of one isolated step + get of the Reference FMU (the cheapest)
 against the same calls in-process, µs.
@@ -29,14 +31,16 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 S1 = ROOT / "scenarios" / "s1_setpoint.toml"
-CASES = {
-    # name: (algorithm, isolated, placement)
-    "gs in-process": ("gauss-seidel", False, "on"),
-    "gs isolated": ("gauss-seidel", True, "on"),
-    "gs isolated, placement off": ("gauss-seidel", True, "off"),
-    "jacobi in-process": ("jacobi", False, "on"),
-    "jacobi isolated": ("jacobi", True, "on"),
-    "jacobi isolated, placement off": ("jacobi", True, "off"),
+CASES: dict[str, tuple[str, str | None, str]] = {
+    # name: (algorithm, components isolated (--isolate), placement)
+    "gs in-process": ("gauss-seidel", None, "on"),
+    "gs isolated": ("gauss-seidel", "all", "on"),
+    "gs isolated, placement off": ("gauss-seidel", "all", "off"),
+    "jacobi in-process": ("jacobi", None, "on"),
+    "jacobi isolated": ("jacobi", "all", "on"),
+    "jacobi isolated, placement off": ("jacobi", "all", "off"),
+    "jacobi MPC isolated": ("jacobi", "controller", "on"),
+    "jacobi MPC isolated, placement off": ("jacobi", "controller", "off"),
 }
 
 
@@ -45,10 +49,10 @@ def _command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-c", "from orchestration.cli import entry; entry()"]
 
 
-def whole_command(out: Path, algorithm: str, isolated: bool, placement: str) -> float:
-    """Wall time of one ``uuv-cosim run S1 --no-plots`` (s)."""
+def whole_command(out: Path, algorithm: str, isolate: str | None, placement: str) -> float:
+    """Wall time of one ``uuv-cosim run S1 --no-plots`` (s), the components ``isolate`` isolated (None: none)."""
     cmd = [*_command(), "run", str(S1), "--no-plots", "--no-progress", "--out", str(out), "--overwrite",
-           "--algorithm", algorithm, *(["--isolate", "all"] if isolated else [])]
+           "--algorithm", algorithm, *(["--isolate", isolate] if isolate else [])]
     env = dict(os.environ, UUV_COSIM_PLACEMENT=placement)
     start = time.perf_counter()
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
@@ -122,11 +126,14 @@ def section(samples: dict[str, list[float]], rt: dict[str, float] | None, load: 
         "## Isolated FMUs (issue 12)",
         "",
         "`bench/bench_isolation.py`: `uuv-cosim run scenarios/s1_setpoint.toml --no-plots` with every FMU in-process "
-        f"or in a worker process of its own (`--isolate all`), medians (min-max) of {n} interleaved rounds after a "
-        "warm-up. Workers are forked from the master; from the first step the master and every worker run on the "
-        "master's CPU (the placement policy of `orchestration.isolation`; `placement off`: "
-        "`UUV_COSIM_PLACEMENT=off`, the scheduler spreads them). Under Jacobi the master starts the step of every "
-        "isolated FMU (`step_begin`) before awaiting any (`step_end`).",
+        f"or in a worker process of its own (`--isolate all`; `MPC isolated`: `--isolate controller`), medians "
+        f"(min-max) of {n} interleaved rounds after a warm-up. Workers are forked from the master; from the first "
+        "step the master and every worker run on the master's CPU (the placement policy of "
+        "`orchestration.isolation`; `placement off`: `UUV_COSIM_PLACEMENT=off`, the scheduler spreads them). Under "
+        "Jacobi the master starts the step of every isolated FMU (`step_begin`) before awaiting any (`step_end`), "
+        "and after 100 steps the policy moves the MPC's worker (the only FMU of S1 with more than 30 µs of CPU "
+        "time per step) to the other CPU, if the machine is otherwise idle, where it spins on its shared memory "
+        "for the next step while the master steps the others.",
         f"Machine: {machine()}; load average {load[0]} at the start, {load[1]} at the end.",
         "",
         *rows,
