@@ -7,7 +7,8 @@ FMUs), every FMU in-process or each in a worker process of its own (``--isolate 
 Gauss-Seidel and Jacobi; the isolated runs also with the placement policy switched off
 (``UUV_COSIM_PLACEMENT=off``: the scheduler spreads the processes over the CPUs); under Jacobi also
 the MPC alone isolated (``--isolate controller``: the policy moves its worker to the other CPU, where
-it steps while the master steps the four others). One warm-up
+it steps while the master steps the four others; ``one CPU``: ``UUV_COSIM_PLACEMENT=one-cpu``, the
+worker kept on the master's CPU). One warm-up
 round, then ``--repeats`` rounds interleaved (a loaded machine slows all alike); medians
 (min-max). Also the round trip of one isolated step + get of the Reference FMU (the cheapest)
 against the same calls in-process, µs.
@@ -40,6 +41,7 @@ CASES: dict[str, tuple[str, str | None, str]] = {
     "jacobi isolated": ("jacobi", "all", "on"),
     "jacobi isolated, placement off": ("jacobi", "all", "off"),
     "jacobi MPC isolated": ("jacobi", "controller", "on"),
+    "jacobi MPC isolated, one CPU": ("jacobi", "controller", "one-cpu"),
     "jacobi MPC isolated, placement off": ("jacobi", "controller", "off"),
 }
 
@@ -129,7 +131,8 @@ def section(samples: dict[str, list[float]], rt: dict[str, float] | None, load: 
         f"or in a worker process of its own (`--isolate all`; `MPC isolated`: `--isolate controller`), medians "
         f"(min-max) of {n} interleaved rounds after a warm-up. Workers are forked from the master; from the first "
         "step the master and every worker run on the master's CPU (the placement policy of "
-        "`orchestration.isolation`; `placement off`: `UUV_COSIM_PLACEMENT=off`, the scheduler spreads them). Under "
+        "`orchestration.isolation`; `placement off`: `UUV_COSIM_PLACEMENT=off`, the scheduler spreads them; "
+        "`one CPU`: `UUV_COSIM_PLACEMENT=one-cpu`, never apart). Under "
         "Jacobi the master starts the step of every isolated FMU (`step_begin`) before awaiting any (`step_end`), "
         "and after 100 steps the policy moves the MPC's worker (the only FMU of S1 with more than 30 µs of CPU "
         "time per step) to the other CPU, if the machine is otherwise idle, where it spins on its shared memory "

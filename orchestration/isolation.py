@@ -33,7 +33,8 @@ another CPU if the machine is otherwise idle, and from then on takes its steps f
 block at the start of the shared buffer, spinning on its sequence number (``isolation_worker.WORKER_SPIN``
 before it sleeps on the socket), while the master steps the other FMUs and then spins on the
 reply (:data:`MASTER_SPIN`): no wake-up on the hot path. The master's CPU mask is restored when
-the last isolated slave closes; ``UUV_COSIM_PLACEMENT=off`` leaves the masks to the scheduler.
+the last isolated slave closes; ``UUV_COSIM_PLACEMENT=off`` leaves the masks to the scheduler,
+``UUV_COSIM_PLACEMENT=one-cpu`` keeps every worker on the master's CPU (no spin mode).
 
 Faults. A worker that ends (a signal, an exit status: a crash in native code, ``os._exit``) is an
 :class:`IsolatedProcessError` naming the component, the FMI call, the simulation time and the
@@ -777,7 +778,8 @@ class IsolatedSlave:
 
 
 PLACEMENT_VARIABLE = "UUV_COSIM_PLACEMENT"
-"""Environment variable: ``off`` leaves the CPUs of the master and its workers to the scheduler (:class:`_Group`)."""
+"""Environment variable: ``off`` leaves the CPUs of the master and its workers to the scheduler; ``one-cpu`` keeps
+every worker on the master's CPU even under a parallel master (no probe, no spin mode) (:class:`_Group`)."""
 
 
 def _current_cpu() -> int | None:
@@ -925,7 +927,8 @@ class _Group:
         master's BLAS libraries are then held to one thread (their spinning threads would take the
         CPU of the spinning worker).
         """
-        if self.probed or not self.parallel or self.saved is None or self.cpus is None:
+        if self.probed or not self.parallel or self.saved is None or self.cpus is None \
+                or os.environ.get(PLACEMENT_VARIABLE) == "one-cpu":
             return
         self.probed = True
         others = sorted(self.saved - self.cpus)

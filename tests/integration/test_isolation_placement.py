@@ -207,17 +207,21 @@ class _WatchApart(_Watch):
         self._seen.append((self._slave.time, os.sched_getaffinity(pid), os.sched_getaffinity(0), self._slave.apart))
 
 
-@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi", "jacobi, one-cpu"])
 def test_a_parallel_master_steps_the_heavy_worker_on_another_cpu_with_equal_results(
-        s1_file: Path, algorithm: str, idle_machine: None) -> None:
+        s1_file: Path, algorithm: str, idle_machine: None, monkeypatch: pytest.MonkeyPatch) -> None:
     """Jacobi: after the probe the MPC's worker (the heaviest by far) runs on a CPU that is not the master's, in
-    spin mode, the others stay on the master's CPU; Gauss-Seidel: all on one CPU to the end. Results: bit for bit
-    those of in-process hosting."""
+    spin mode, the others stay on the master's CPU; Gauss-Seidel, or ``UUV_COSIM_PLACEMENT=one-cpu``: all on one
+    CPU to the end. Results: bit for bit those of in-process hosting."""
+    if algorithm.endswith("one-cpu"):
+        monkeypatch.setenv(PLACEMENT_VARIABLE, "one-cpu")
+        algorithm = "jacobi-one-cpu"
     mask = os.sched_getaffinity(0)
     seen: dict[str, list] = {}
     iso = isolating_factory("all")
-    result = run(_long(s1_file, algorithm), slave_factory=lambda n, i, f: _WatchApart(iso(n, i, f), seen))
-    inproc = run(_long(s1_file, algorithm))
+    master_algorithm = algorithm.removesuffix("-one-cpu")
+    result = run(_long(s1_file, master_algorithm), slave_factory=lambda n, i, f: _WatchApart(iso(n, i, f), seen))
+    inproc = run(_long(s1_file, master_algorithm))
     _assert_equal(inproc, result, LONG)
     assert live_workers() == [] and os.sched_getaffinity(0) == mask
     after = {name: [row for row in rows if row[0] > PROBE_T + 0.015] for name, rows in seen.items()}
@@ -226,7 +230,7 @@ def test_a_parallel_master_steps_the_heavy_worker_on_another_cpu_with_equal_resu
     (master,) = masters
     assert len(master) == 1
     apart = {name for name, rows in after.items() if all(row[3] for row in rows)}
-    if algorithm == "gauss-seidel":
+    if algorithm != "jacobi":
         assert apart == set()
         assert all(worker == master for rows in after.values() for _, worker, _, _ in rows)
         return
