@@ -43,8 +43,9 @@ _CHUNK = 1 << 20
 _LENGTH = struct.Struct("<Q")
 _PIPE_SIZE = 1 << 20
 WAIT_LIMIT = 120.0
-STAND_IN_S = 0.2
-"""s of the run predicted to remain for the worker to draw its figures with stand-in data (~0.2 s of CPU)."""
+STAND_IN_S = 0.15
+"""s of the run predicted to remain for the worker to draw its figures with stand-in data: it costs ~0.2 s of CPU
+and saves ~0.06 s of drawing after the run, so it breaks even when it ends ~0.05 s after the run's loop."""
 """s :meth:`PlotWorker.wait` waits for the figures before it kills the worker."""
 
 
