@@ -406,7 +406,7 @@ class Jacobi(MasterAlgorithm):
                     self.current = node.name
                     node.get()
                 return end
-            ended = [None] * len(due)
+            ended: list[Any] = [None] * len(due)
             for first in (True, False):  # the slaves stepping on another CPU begin first: they run meanwhile
                 for i, node in enumerate(due):
                     if (node.step_begin is not None and getattr(node.slave, "apart", False)) is first:
