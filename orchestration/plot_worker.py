@@ -9,7 +9,8 @@ left it draws each figure once with stand-in data (fonts, text layouts and the P
 not on a busy machine, where matplotlib's import took 1.5 times its CPU: that drawing is then no
 longer free, :func:`contended`; :func:`worth_a_stand_in`). It does nothing during the run's start:
 on this kind of machine (a VM's two vCPUs) work on the other core slows the run's own by ~5-10 %,
-and the start is a goal of its own. When the run ends,
+and the start is a goal of its own; nor while the other cores are busy (:func:`core_free`, at the
+first step and halfway): it then imports and draws when the data arrive, as the run would have. When the run ends,
 :meth:`PlotWorker.submit` sends the figures as :class:`~orchestration.plots.FigureJob` values (the
 arrays they draw, pickled through a pipe: ~0.6 MB for S1); the worker fills the prepared figures
 with them and saves them (any other figure is drawn with :func:`orchestration.plots.render`), the
@@ -37,7 +38,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PlotWorker", "contended", "start", "started", "worth_a_stand_in"]
+__all__ = ["PlotWorker", "contended", "core_free", "start", "started", "worth_a_stand_in"]
 
 _CHUNK = 1 << 20
 _LENGTH = struct.Struct("<Q")
@@ -186,9 +187,50 @@ def _one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
+def core_free() -> bool:
+    """True when the run's process and this worker can have a core each: the tasks running now
+    (``/proc/loadavg``, those two included) do not outnumber the CPUs this process may use. Elsewhere True."""
+    try:
+        with open("/proc/loadavg") as f:
+            running = int(f.read().split()[3].split("/")[0])
+    except (OSError, ValueError, IndexError):
+        return True
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return running <= cpus
+
+
+class _State:
+    """The worker's state between messages."""
+
+    def __init__(self) -> None:
+        self.warm = False
+        self.busy = False
+        self.early: str | None = None  # why matplotlib cannot be used (reported with the first figure)
+        self.announced: list[Any] = []
+        self.prepared: dict[str, tuple[Any, Any]] = {}
+
+    def warm_up(self) -> None:
+        """Import matplotlib (once) and build the announced figures; ``busy`` if that took 1.5x its CPU."""
+        if self.warm:
+            return
+        self.warm = True
+        wall, cpu = time.perf_counter(), time.process_time()
+        try:
+            _warm_up()
+        except Exception as exc:
+            self.early = f"cannot import or use matplotlib: {_one_line(exc)}"
+            return
+        self.busy = contended(time.perf_counter() - wall, time.process_time() - cpu)
+        self.prepared = _prepare(self.announced)
+
+
 def _serve(jobs_fd: int, reply_fd: int) -> None:
     """The worker: import, prepare the announced figures, draw the submitted ones, reply
-    ``("ok", None, files)`` or ``("error", line, files written)``."""
+    ``("ok", None, files)`` or ``("error", line, files written)``.
+
+    Its imports wait for the run's first step (the "prepare" message) and for a core of its own
+    (:func:`core_free`, checked again halfway through the loop); otherwise they happen when the data
+    arrive, as the run's own drawing would."""
     from .signals import FORWARDED_SIGINT
 
     for s in (signal.SIGINT, FORWARDED_SIGINT):
@@ -197,34 +239,29 @@ def _serve(jobs_fd: int, reply_fd: int) -> None:
     from .isolation_worker import _die_with_parent
 
     _die_with_parent()
-    early: str | None = None
-    warm, busy = False, False
-    prepared: dict[str, tuple[Any, Any]] = {}
+    state = _State()
     while (message := _receive(jobs_fd)) is not None:
         kind, jobs = message
-        if not warm:  # at the first message (the run's first step): nothing competes with the run's start
-            warm = True
-            wall, cpu = time.perf_counter(), time.process_time()
-            try:
-                _warm_up()
-            except Exception as exc:  # reported with the first figure (e.g. matplotlib missing)
-                early = f"cannot import or use matplotlib: {_one_line(exc)}"
-            busy = contended(time.perf_counter() - wall, time.process_time() - cpu)
         if kind == "prepare":
-            prepared = _prepare(jobs) if early is None else {}
+            state.announced = list(jobs)
+            if core_free():
+                state.warm_up()
             continue
         if kind == "tick":  # halfway through the loop: jobs is the run's predicted end (time.monotonic(), s)
-            if prepared and worth_a_stand_in(jobs, time.monotonic(), busy):
-                _stand_in(prepared, jobs_fd)
+            if not state.warm and core_free():
+                state.warm_up()
+            if state.prepared and worth_a_stand_in(jobs, time.monotonic(), state.busy):
+                _stand_in(state.prepared, jobs_fd)
             continue
+        state.warm_up()
         done: list[str] = []
         reply: tuple[str, str | None] = ("ok", None)
         for job in jobs:
-            if early is not None:
-                reply = ("error", f"{job.path}: {early}")
+            if state.early is not None:
+                reply = ("error", f"{job.path}: {state.early}")
                 break
             try:
-                done.append(_draw(job, prepared))
+                done.append(_draw(job, state.prepared))
             except Exception as exc:
                 reply = ("error", f"{job.path}: cannot draw the figure: {_one_line(exc)}")
                 break

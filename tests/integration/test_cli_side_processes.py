@@ -102,13 +102,17 @@ def test_sigint_during_the_run_writes_the_figure_of_the_rows_so_far_and_leaves_n
     assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
 
 
-def test_in_one_process_the_worker_draws_what_the_run_draws_and_is_reaped(s1_file: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("free", [True, False], ids=["core free", "cores busy"])
+def test_in_one_process_the_worker_draws_what_the_run_draws_and_is_reaped(
+        s1_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, free: bool) -> None:
     def execute(out: Path, figures: plot_worker.PlotWorker | None):
         sc = load_scenario(s1_file, stop=1.0)
         sc.metrics = []
         return Execution(build_system(sc, emit_warnings=False), figures=figures).run(out)
 
     here = execute(tmp_path / "here", None)
+    # busy cores: the worker imports and draws only when the data arrive (the forked worker sees this patch)
+    monkeypatch.setattr(plot_worker, "core_free", lambda: free)
     worker = plot_worker.start()
     assert worker is not None
     try:
@@ -192,3 +196,4 @@ def test_the_worker_calls_its_core_busy_when_its_work_took_half_again_its_cpu() 
     assert not plot_worker.contended(0.30, 0.27)  # a quiet machine: wall about the CPU
     assert not plot_worker.contended(0.05, 0.02)  # tiny pieces: 20 ms of slack
     assert plot_worker.contended(0.60, 0.27)  # half of a shared core
+
