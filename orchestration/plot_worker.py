@@ -187,16 +187,22 @@ def _one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def core_free() -> bool:
-    """True when the run's process and this worker can have a core each: the tasks running now
-    (``/proc/loadavg``, those two included) do not outnumber the CPUs this process may use. Elsewhere True."""
-    try:
-        with open("/proc/loadavg") as f:
-            running = int(f.read().split()[3].split("/")[0])
-    except (OSError, ValueError, IndexError):
-        return True
+def core_free(samples: int = 5, interval: float = 0.005) -> bool:
+    """True when the run's process and this worker can have a core each: in most of ``samples`` readings of
+    ``/proc/loadavg`` ``interval`` s apart, the tasks running (those two included) do not outnumber the CPUs
+    this process may use (a passing task does not count). Elsewhere True."""
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return running <= cpus
+    free = 0
+    for k in range(samples):
+        if k:
+            time.sleep(interval)
+        try:
+            with open("/proc/loadavg") as f:
+                running = int(f.read().split()[3].split("/")[0])
+        except (OSError, ValueError, IndexError):
+            return True
+        free += running <= cpus
+    return 2 * free > samples
 
 
 class _State:
