@@ -296,7 +296,7 @@ class Execution:
                     next_flush = now + 1.0
                 if not k & 63:
                     self._progress(k, n, now - t_check)
-                if k >= half:
+                if k >= half and self.figures is not None:
                     half = n + 1
                     self.figures.tick((now - t_check) * (n - k - 1) / (k + 1))
 

@@ -20,8 +20,10 @@ status and the wall time.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
+import os
 import platform
 import sys
 from collections.abc import Sequence
@@ -254,14 +256,26 @@ def make_recorder(refs: Sequence[Ref], index: np.ndarray, n_steps: int, t0: floa
 
 
 def file_sha256(path: str | Path) -> str:
-    """SHA-256 of a file (hex)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    """SHA-256 of a file (hex); remembered per process while the file's size and mtime stay the same.
+
+    A run hashes each FMU twice (the extraction cache's key and the manifest), a sweep many times.
+    """
+    st = os.stat(path)
+    key = (os.path.realpath(path), st.st_size, st.st_mtime_ns)
+    digest = _SHA256_SEEN.get(key)
+    if digest is None:
+        h = hashlib.sha256()
+        with open(path, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+        digest = _SHA256_SEEN[key] = h.hexdigest()
+    return digest
 
 
+_SHA256_SEEN: dict[tuple[str, int, int], str] = {}
+
+
+@functools.cache
 def _version(pkg: str) -> str | None:
     from importlib import metadata  # at the manifest, not before the first step (~10 ms of imports; issue 13)
 

@@ -52,7 +52,7 @@ and saves ~0.06 s of drawing after the run, so it breaks even when it ends ~0.05
 
 def _read_all(fd: int) -> bytes:
     """Every byte of ``fd`` up to its end of file."""
-    parts = []
+    parts: list[bytes] = []
     while True:
         try:
             block = os.read(fd, _CHUNK)

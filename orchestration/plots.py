@@ -262,8 +262,9 @@ def figure_jobs(plots: Sequence[tuple[Any, Sequence[Sequence[Any]]]], out: Path,
 
 def render(job: FigureJob) -> Path:
     """Draw and save one :class:`FigureJob`; returns its file."""
-    draw = {"panels": plot_panels, "signals": plot_signals}[job.kind]
-    return draw(job.path, job.time, job.signals, **job.options)
+    if job.kind == "panels":
+        return plot_panels(job.path, job.time, job.signals, **job.options)
+    return plot_signals(job.path, job.time, job.signals, **job.options)
 
 
 def overlay_metric_figures(out_dir: str | Path, results: Mapping[str, Any], metrics: Sequence[Any]) -> list[Path]:
