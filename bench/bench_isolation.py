@@ -1,6 +1,6 @@
 """Cost of out-of-process hosting (orchestration.isolation): S1 isolated against in-process (issue 12's measure).
 
-    .venv/bin/python bench/bench_isolation.py [--repeats N] [--write]
+    .venv/bin/python bench/bench_isolation.py [--repeats N] [--no-write]
 
 The whole command ``uuv-cosim run scenarios/s1_setpoint.toml --no-plots`` (40 s, 4000 steps, five
 FMUs), every FMU in-process or each in a worker process of its own (``--isolate all``), under
@@ -15,7 +15,7 @@ against the same calls in-process, µs.
 
 Goals (issue 12): isolation at most 1.5x in-process; Jacobi with isolated FMUs faster than
 in-process Jacobi. Prints the Markdown section; ``--write`` puts it in docs/benchmarks.md as
-``bench:speed-isolation`` (:func:`measure` and :func:`section` are what bench_speed.py can call).
+``bench:speed-isolation`` (written by `make bench`).
 """
 
 from __future__ import annotations
@@ -157,14 +157,14 @@ def _load() -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--write", action="store_true", help="write the section into docs/benchmarks.md")
+    p.add_argument("--no-write", action="store_true", help="print the section, leave docs/benchmarks.md alone")
     args = p.parse_args(argv)
     load0 = _load()
     samples = measure(args.repeats)
     rt = round_trip()
     body = section(samples, rt, (load0, _load()))
     print(body, flush=True)
-    if args.write:
+    if not args.no_write:
         from _report import write_section
 
         write_section("speed-isolation", body)

@@ -1,4 +1,4 @@
-"""Speed end to end (issue 13), the master's cost with native FMUs (issue 11), isolation (issue 12).
+"""Speed end to end (issue 13) and the master's cost with native FMUs (issue 11).
 
 Usage: python bench/bench_speed.py [--repeats R] [--sweep-runs N] [--no-write]
 
@@ -17,8 +17,7 @@ Sections of docs/benchmarks.md written here:
   read from the sections that bench_plant.py and bench_control.py wrote in the same ``make bench``.
 - ``speed-native``: issue 11's measure: the OSP DP-ship demo (five native FMI 1.0 FMUs, so that only
   the master's cost differs) in uuv-cosim, libcosim and ecos.
-- ``speed-isolation``: issue 12's measure: S1 with every FMU in a worker process against in-process,
-  under Gauss-Seidel and under Jacobi (whose isolated FMUs step in parallel).
+(``speed-isolation``, issue 12's measure, is bench_isolation.py's.)
 """
 
 from __future__ import annotations
@@ -304,30 +303,6 @@ def bench_native(tmp: Path, repeats: int, stop: float) -> tuple[dict[str, list[f
     return round_robin(usable, repeats), len(names)
 
 
-# --------------------------------------------------------------------------- issue 12: isolation
-
-def bench_isolation(tmp: Path, repeats: int) -> dict[str, list[float]]:
-    """S1 (--no-plots) with every FMU in-process or in a worker process, Gauss-Seidel and Jacobi."""
-    def cmd(*extra: str) -> Callable[[], float]:
-        return lambda: timed(uuv(["run", str(S1), "--no-plots", *extra], tmp / "iso"))[0]
-
-    return round_robin({
-        "gs in-process": cmd(),
-        "gs isolated": cmd("--isolate", "all"),
-        "jacobi in-process": cmd("--algorithm", "jacobi"),
-        "jacobi isolated": cmd("--algorithm", "jacobi", "--isolate", "all"),
-    }, repeats)
-
-
-def jacobi_parallel_note() -> str:
-    """Whether the Jacobi algorithm starts the isolated slaves' steps before awaiting them (step_begin/step_end)."""
-    text = (ROOT / "orchestration" / "algorithm.py").read_text()
-    if "step_begin" in text and "step_end" in text:
-        return ("the Jacobi master starts the step of every isolated FMU (`step_begin`) before awaiting any "
-                "(`step_end`), so isolated FMUs step in parallel on the two cores")
-    return "the Jacobi master does not use `step_begin`/`step_end` yet: isolated FMUs step one after the other"
-
-
 # --------------------------------------------------------------------------- report
 
 def _verdict(value: float, limit: float, smaller: bool = True) -> str:
@@ -424,25 +399,6 @@ def native_section(samples: dict, n_signals: int, stop: float, repeats: int) -> 
     ])
 
 
-def isolation_section(samples: dict, repeats: int) -> str:
-    base = {"gs": med(samples["gs in-process"]), "jacobi": med(samples["jacobi in-process"])}
-    rows = ["| algorithm | FMUs | whole command, s | ratio to in-process |", "|---|---|---|---|"]
-    for key, xs in samples.items():
-        alg, where = key.split(" ", 1)
-        rows.append(f"| {'Gauss-Seidel' if alg == 'gs' else 'Jacobi'} | {where} | {spread(xs)} | "
-                    f"{med(xs) / base[alg]:.2f} |")
-    return "\n".join([
-        "## Isolated FMUs (issue 12)",
-        "",
-        f"`bench/bench_speed.py`: `uuv-cosim run scenarios/s1_setpoint.toml --no-plots` with every FMU in-process "
-        f"or in a worker process of its own (`--isolate all`), medians of {repeats}; under Jacobi "
-        f"{jacobi_parallel_note()}.",
-        f"Machine: {machine()}.",
-        "",
-        *rows,
-    ])
-
-
 def quick(repeats: int, load: str) -> int:
     """The rows of the command-line and in-process measures, printed (a check between full runs)."""
     with tempfile.TemporaryDirectory(prefix="bench-speed-") as d:
@@ -482,11 +438,9 @@ def main(argv: list[str]) -> int:
         sweep = bench_sweep(args.sweep_runs)
         print("sweep", sweep, flush=True)
         native, n_signals = bench_native(tmp, max(3, args.repeats // 2), args.native_stop)
-        isolation = bench_isolation(tmp, max(3, args.repeats // 2))
     sections = {
         "speed": speed_section(cli, tools, inproc, write, sweep, args.repeats, load),
         "speed-native": native_section(native, n_signals, args.native_stop, max(3, args.repeats // 2)),
-        "speed-isolation": isolation_section(isolation, max(3, args.repeats // 2)),
     }
     for key, body in sections.items():
         if not args.no_write:
