@@ -1,4 +1,4 @@
-"""Shared helpers of the benchmarks: machine description and section replacement in docs/benchmarks.md."""
+"""Shared helpers of the benchmarks: machine, round-robin sampling, sections of docs/benchmarks.md."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "benchmarks.md"
 HEADER = ("# Benchmarks\n\nEach section is written by `make bench` (the script named in it); "
@@ -39,6 +40,17 @@ def median_time(fn: Callable[[], object], repeats: int = 7, number: int = 1) -> 
             fn()
         samples.append((time.perf_counter() - start) / number)
     return statistics.median(samples), samples
+
+
+def round_robin(paths: dict[str, Callable[[], Any]], repeats: int) -> dict[str, list[Any]]:
+    """Call every path once (warm-up, discarded), then ``repeats`` rounds of one call each."""
+    for fn in paths.values():
+        fn()
+    samples: dict[str, list[Any]] = {name: [] for name in paths}
+    for _ in range(repeats):
+        for name, fn in paths.items():
+            samples[name].append(fn())
+    return samples
 
 
 def write_section(key: str, body: str) -> None:

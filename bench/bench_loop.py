@@ -34,7 +34,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 ROOT = Path(__file__).resolve().parents[1]
 S1 = ROOT / "scenarios" / "s1_setpoint.toml"
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
+from _report import round_robin  # noqa: E402
 
 FMU_DIR: Path | None = None
 """--fmus: the folder of the FMUs S1 uses (default: the scenario's, fmus/build/)."""
@@ -76,17 +78,6 @@ def plain() -> tuple[float, float, Any]:
     result = simulate(params, Mpc(params), ExtendedStateObserver(params, channels=4), s1.reference, s1.disturbance,
                       s1.duration, h=0.01, max_step=1e-3)
     return time.perf_counter() - w0, time.process_time() - c0, result
-
-
-def round_robin(paths: dict[str, Callable[[], Any]], repeats: int) -> dict[str, list[Any]]:
-    """One warm-up call of every path (discarded), then ``repeats`` rounds of one call each."""
-    for fn in paths.values():
-        fn()
-    samples: dict[str, list[Any]] = {name: [] for name in paths}
-    for _ in range(repeats):
-        for name, fn in paths.items():
-            samples[name].append(fn())
-    return samples
 
 
 def spread(values: list[float]) -> str:

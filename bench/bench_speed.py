@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _report import DOC, machine, write_section
+from _report import DOC, machine, round_robin, write_section
 
 ROOT = Path(__file__).resolve().parents[1]
 S1 = ROOT / "scenarios" / "s1_setpoint.toml"
@@ -80,17 +80,6 @@ def timed(cmd: Sequence[str], env: dict[str, str] | None = None, cwd: Path = ROO
 def uuv(args: Sequence[str], out: Path) -> list[str]:
     """The ``uuv-cosim`` command (through the first-step probe) writing to ``out``."""
     return [sys.executable, str(PROBE), *args, "--out", str(out), "--overwrite", "--no-progress"]
-
-
-def round_robin(paths: dict[str, Callable[[], Any]], repeats: int) -> dict[str, list[Any]]:
-    """Call every path once (warm-up, discarded), then ``repeats`` rounds of one call each."""
-    for fn in paths.values():
-        fn()
-    samples: dict[str, list[Any]] = {name: [] for name in paths}
-    for _ in range(repeats):
-        for name, fn in paths.items():
-            samples[name].append(fn())
-    return samples
 
 
 def load_average() -> str:
