@@ -25,16 +25,16 @@ master's cleanups or finalizers and ends with ``os._exit``). A new interpreter (
 instead when the master runs more than one Python thread (a lock held by another thread could
 never be released in the child), when ``python`` is given, or with ``UUV_COSIM_WORKER_START=exec``.
 
-Placement (:class:`_Group`): from a run's first step the master and every worker run on one CPU,
-the master's (a round trip is then a local context switch instead of a cross-CPU wake-up, which
-costs tens of µs in a virtual machine). Under a parallel master (Jacobi), after a probe of
-``PROBE_STEPS`` steps, a worker whose steps cost more than :data:`HEAVY_STEP` of CPU time moves to
-another CPU if the machine is otherwise idle, and from then on takes its steps from a control
-block at the start of the shared buffer, spinning on its sequence number (``isolation_worker.WORKER_SPIN``
-before it sleeps on the socket), while the master steps the other FMUs and then spins on the
-reply (:data:`MASTER_SPIN`): no wake-up on the hot path. The master's CPU mask is restored when
-the last isolated slave closes; ``UUV_COSIM_PLACEMENT=off`` leaves the masks to the scheduler,
-``UUV_COSIM_PLACEMENT=one-cpu`` keeps every worker on the master's CPU (no spin mode).
+Placement (:mod:`orchestration.placement`): from a run's first step the master and every worker
+run on one CPU, the master's (a round trip is then a local context switch instead of a cross-CPU
+wake-up, which costs tens of µs in a virtual machine). Under a parallel master (Jacobi), after a
+probe of ``PROBE_STEPS`` steps, a worker heavier than ``placement.HEAVY_STEP`` of CPU time per step
+moves to another CPU if the machine is otherwise idle, and from then on takes its steps from a
+control block at the start of the shared buffer, spinning on its sequence number
+(``isolation_worker.WORKER_SPIN`` before it sleeps on the socket), while the master steps the other
+FMUs and then spins on the reply (:data:`MASTER_SPIN`): no wake-up on the hot path. The master's CPU
+mask is restored when the last isolated slave closes; ``UUV_COSIM_PLACEMENT=off`` leaves the masks
+to the scheduler, ``UUV_COSIM_PLACEMENT=one-cpu`` keeps every worker on the master's CPU (no spin mode).
 
 Faults. A worker that ends (a signal, an exit status: a crash in native code, ``os._exit``) is an
 :class:`IsolatedProcessError` naming the component, the FMI call, the simulation time and the
@@ -97,15 +97,15 @@ from .isolation_worker import (
     STEP_FRAME,
     STEP_REPLY,
     W_ASLEEP,
-    W_BUSY,
     W_END,
     W_REPLY,
     W_STATUS,
-    W_STEPS,
     W_TIME,
     WAKE,
     Channel,
 )
+from .placement import GROUP as _GROUP
+from .placement import PLACEMENT_VARIABLE
 from .scenario import ISOLATION_MODES
 from .signals import signal_name
 from .system import FMUInterface, StartValue, Variable
@@ -119,9 +119,6 @@ CLOSE_TIMEOUT = 10.0
 """s: time allowed for terminate/free at the end before the worker is killed."""
 MASTER_SPIN = 2e-3
 """s: how long the master watches the control block for a spinning worker's reply before it sleeps."""
-HEAVY_STEP = 30e-6
-"""s: CPU time per step (mean of the first PROBE_STEPS) above which, under a parallel master, a worker
-steps on another CPU than the master's, spinning (:class:`_Group`)."""
 _STDERR_TAIL = 2000
 _LIVE: weakref.WeakSet = weakref.WeakSet()
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[1])
@@ -777,195 +774,6 @@ class IsolatedSlave:
             self.close()
 
 
-PLACEMENT_VARIABLE = "UUV_COSIM_PLACEMENT"
-"""Environment variable: ``off`` leaves the CPUs of the master and its workers to the scheduler; ``one-cpu`` keeps
-every worker on the master's CPU even under a parallel master (no probe, no spin mode) (:class:`_Group`)."""
-
-
-def _current_cpu() -> int | None:
-    """The CPU this thread last ran on (Linux: field 39 of /proc/thread-self/stat), None when unknown."""
-    try:
-        with open("/proc/thread-self/stat", "rb") as fh:
-            stat = fh.read()
-        return int(stat[stat.rindex(b")") + 2:].split()[36])
-    except (OSError, ValueError, IndexError):
-        return None
-
-
-OTHER_BUSY_MAX = 0.25
-"""Busy fraction (other work) above which a CPU is not given a spinning worker (:meth:`_Group.probe`)."""
-
-
-def _cpu_times() -> dict[int, tuple[int, int]]:
-    """Per CPU: (busy, total) clock ticks since boot (``/proc/stat``; idle and iowait are not busy); {} unknown."""
-    out = {}
-    try:
-        with open("/proc/stat") as fh:
-            for line in fh:
-                if line.startswith("cpu") and line[3:4].isdigit():
-                    name, *ticks = line.split()
-                    t = [int(x) for x in ticks[:8]]
-                    out[int(name[3:])] = (sum(t) - t[3] - t[4], sum(t))
-    except (OSError, ValueError, IndexError):
-        return {}
-    return out
-
-
-def _process_ticks(pids: Sequence[int | str | None]) -> int:
-    """Sum of the CPU time (user + system, every thread) of processes ``pids``, clock ticks (those gone: 0)."""
-    total = 0
-    for pid in pids:
-        with contextlib.suppress(OSError, ValueError, IndexError):
-            with open(f"/proc/{pid}/stat", "rb") as fh:
-                stat = fh.read()
-            fields = stat[stat.rindex(b")") + 2:].split()
-            total += int(fields[11]) + int(fields[12])
-    return total
-
-
-def _others_load(before: dict[int, tuple[int, int]], after: dict[int, tuple[int, int]], ours_before: int,
-                 ours_after: int, cpus: Collection[int]) -> float:
-    """CPUs' worth of work other than the run's own on ``cpus`` between two :func:`_cpu_times` (1.0: unknown)."""
-    spans = [after[c][1] - before[c][1] for c in cpus if c in after and c in before]
-    if not spans or min(spans) <= 0:
-        return 1.0
-    busy = sum(after[c][0] - before[c][0] for c in cpus if c in after and c in before)
-    return max(0.0, busy - (ours_after - ours_before)) * len(spans) / sum(spans)
-
-
-def _mean_step(slave: IsolatedSlave) -> float:
-    """Mean CPU time of the worker's first steps (s; 0 when unknown), measured by the worker."""
-    q, d = slave._q, slave._d
-    return d[W_BUSY] / q[W_STEPS] if q is not None and q[W_STEPS] else 0.0
-
-
-def _one_blas_thread() -> Any:
-    """Limit the BLAS libraries loaded in the master to one thread (threadpoolctl): the limiter, or None.
-
-    The master placed on one CPU gains nothing from the BLAS threads of its in-process FMUs, which
-    spin on the other CPUs between calls (OpenBLAS: every step, so for the whole run).
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-
-        return threadpool_limits(1, user_api="blas")
-    except Exception:  # threadpoolctl missing, or a library it cannot drive: left alone
-        return None
-
-
-def _set_affinity(pid: int | None, cpus: set[int]) -> bool:
-    """Pin process ``pid`` (its first thread: those it starts later inherit the mask) to ``cpus``; False: gone."""
-    if pid is None:
-        return False
-    try:
-        os.sched_setaffinity(pid, cpus)
-    except OSError:  # a worker that just died: its fault comes with the next call
-        return False
-    return True
-
-
-class _Group:
-    """The isolated slaves of this (master) process, and the CPUs their processes run on: the placement policy.
-
-    From the first step of the run on (its initialisation uses every CPU: the workers instantiate
-    their FMUs in parallel), the master and every worker run on one CPU, the one the master ran
-    on last (of those in its affinity mask). A round trip to a worker on the same CPU is a local
-    context switch (~3 µs here); to one on another CPU of a virtual machine it costs tens of µs
-    (the wake-up of an idle virtual CPU), more than any FMU of S1 but the MPC does in a step.
-    Under a parallel master (Jacobi) :meth:`probe` then moves the heavy workers to the other
-    CPUs, where they spin instead of sleeping (docs/fault_containment.md, "Where the workers run").
-
-    Nothing is done with one CPU in the mask, or with ``UUV_COSIM_PLACEMENT=off``. The master's
-    mask is restored when the last isolated slave closes (sweeps and tests reuse the process);
-    a worker that starts while the group is placed joins its CPU.
-    """
-
-    def __init__(self) -> None:
-        self.members: list[IsolatedSlave] = []
-        self.placed = False
-        self.saved: set[int] | None = None
-        self.cpus: set[int] | None = None
-        self.master = 0  # the thread placed (0: the caller), whose mask is restored at the end
-        self.parallel = False  # the master steps several slaves at once (step_begin/step_end: Jacobi)
-        self.probed = False
-        self.blas: Any = None  # the master's BLAS thread limits to restore (threadpoolctl), while placed
-        self.stat: dict[int, tuple[int, int]] = {}  # per CPU (busy, total) clock ticks at the placement
-        self.ticks = 0  # CPU time of the run's own processes at the placement, clock ticks
-        self.spread_out: list[IsolatedSlave] = []  # the members moved to another CPU (spinning)
-
-    def join(self, slave: IsolatedSlave) -> None:
-        """``slave`` is bound (its worker loaded): a member until it closes."""
-        self.members.append(slave)
-        if self.cpus is not None:
-            self._pin(slave.pid)
-
-    def place(self) -> None:
-        """At the first step of the run: the master and every member on the master's current CPU."""
-        self.placed = True
-        if os.environ.get(PLACEMENT_VARIABLE, "on") == "off" or not hasattr(os, "sched_setaffinity"):
-            return
-        mask = os.sched_getaffinity(0)
-        if len(mask) < 2:
-            return
-        import threading
-
-        here = _current_cpu()
-        self.saved, self.cpus = set(mask), {here if here in mask else min(mask)}
-        self.stat, self.ticks = _cpu_times(), self._ticks()
-        self.master = threading.get_native_id()  # affinity is per thread: the one stepping the run
-        self._pin(self.master)
-        for m in self.members:
-            self._pin(m.pid)
-
-    def probe(self) -> None:
-        """Once per run, when a member has made PROBE_STEPS steps: which workers go to another CPU and spin.
-
-        Under a parallel master, when the group is placed and the machine was otherwise idle during
-        the probe (the CPUs' busy time from ``/proc/stat`` less the run's own processes' less than
-        :data:`OTHER_BUSY_MAX` of a CPU): the workers whose steps took more than :data:`HEAVY_STEP`
-        of CPU time on average, heaviest first, one per CPU of the master's mask but its own. The
-        master's BLAS libraries are then held to one thread (their spinning threads would take the
-        CPU of the spinning worker).
-        """
-        if self.probed or not self.parallel or self.saved is None or self.cpus is None \
-                or os.environ.get(PLACEMENT_VARIABLE) == "one-cpu":
-            return
-        self.probed = True
-        others = sorted(self.saved - self.cpus)
-        if not others or _others_load(self.stat, _cpu_times(), self.ticks, self._ticks(), self.saved) > OTHER_BUSY_MAX:
-            return
-        heavy = sorted((m for m in self.members if _mean_step(m) > HEAVY_STEP), key=_mean_step, reverse=True)
-        for cpu, m in zip(others, heavy, strict=False):
-            if _set_affinity(m.pid, {cpu}):
-                m._spread = True
-                self.spread_out.append(m)
-        if self.spread_out:
-            self.blas = _one_blas_thread()
-
-    def _ticks(self) -> int:
-        """CPU time of the master and the members' workers so far, clock ticks."""
-        return _process_ticks(["self", *(m.pid for m in self.members)])
-
-    def _pin(self, pid: int | None) -> None:
-        if pid is not None and self.cpus is not None:
-            _set_affinity(pid, self.cpus)
-
-    def leave(self, slave: IsolatedSlave) -> None:
-        """``slave`` is closed; the last one out restores the master's CPU mask."""
-        if slave in self.members:
-            self.members.remove(slave)
-        if not self.members:
-            if self.saved is not None:
-                with contextlib.suppress(OSError):
-                    os.sched_setaffinity(self.master, self.saved)
-            if self.blas is not None:
-                with contextlib.suppress(Exception):
-                    self.blas.restore_original_limits()
-            self.saved, self.cpus, self.placed, self.master = None, None, False, 0
-            self.parallel, self.probed, self.spread_out, self.stat, self.blas = False, False, [], {}, None
-
-
-_GROUP = _Group()
 
 
 def isolating_factory(isolate: Collection[str] | str, timeouts: Mapping[str, float | None] | None = None, *,

@@ -1,4 +1,4 @@
-"""Where isolated FMUs run (orchestration.isolation: placement policy, forked workers), and that it changes no result.
+"""Where isolated FMUs run (orchestration.placement; forked workers of orchestration.isolation): no result changes.
 
 The placement policy: from the first step of a run the master and every worker run on one CPU,
 the master's, of those in its affinity mask; the master's mask is restored when the last isolated
@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from orchestration import isolation, load_scenario, run
+from orchestration import load_scenario, placement, run
 from orchestration.isolation import PLACEMENT_VARIABLE, WORKER_START_VARIABLE, isolating_factory, live_workers
 from orchestration.isolation_worker import PROBE_STEPS
 from orchestration.process_exit import temporary_folder
@@ -191,7 +191,7 @@ PROBE_T = PROBE_STEPS * 0.01
 def idle_machine(monkeypatch: pytest.MonkeyPatch) -> None:
     if len(os.sched_getaffinity(0)) < 2:
         pytest.skip("needs two CPUs")
-    monkeypatch.setattr(isolation, "OTHER_BUSY_MAX", float("inf"))
+    monkeypatch.setattr(placement, "OTHER_BUSY_MAX", float("inf"))
 
 
 def _long(s1_file: Path, algorithm: str) -> Any:
@@ -254,7 +254,7 @@ def test_a_fault_in_spin_mode_is_the_fault_of_the_socket_path(s1_file: Path, fau
     up to it are the same; no worker is left."""
     results, apart = {}, {}
     for spin in (False, True):
-        monkeypatch.setattr(isolation, "HEAVY_STEP", 0.0 if spin else float("inf"))
+        monkeypatch.setattr(placement, "HEAVY_STEP", 0.0 if spin else float("inf"))
         sc = load_scenario(s1_file, replace={"controller": fault_controller}, algorithm="jacobi",
                            set_values={"controller.fault": fault, "controller.fail_time": 1.5})
         sc.simulation.stop = LONG
