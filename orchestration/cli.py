@@ -42,7 +42,7 @@ from .errors import ScenarioError, ScenarioWarning
 from .interface import binary_name, load_interface
 from .names import compress_names
 from .process_exit import exit_process
-from .scenario import Scenario, load_scenario, parse_assignment
+from .scenario import Scenario, load_any, load_scenario, parse_assignment
 from .system import build_system
 
 __all__ = ["EXIT_FAULT", "EXIT_INTERRUPTED", "EXIT_INVALID", "EXIT_OK", "entry", "main"]
@@ -91,16 +91,6 @@ def _default_out(sc: Scenario, variant: str | None) -> Path:
     return Path("results") / (stem + (f"_{variant}" if variant else ""))
 
 
-def _load_any(path: Path, variant: str | None = None, **overrides: Any) -> Scenario:
-    """:func:`orchestration.ssp_import.load_any`, whose SSP and OSP readers a ``.toml`` scenario does not
-    import (~4 ms of a run's start; issue 13)."""
-    if path.suffix.lower() == ".toml" and not path.is_dir():
-        return load_scenario(path, variant, **overrides)
-    from .ssp_import import load_any as load_foreign
-
-    return load_foreign(path, variant, **overrides)
-
-
 # --------------------------------------------------------------------------- run
 
 def _add_run(sub: Any) -> None:
@@ -145,7 +135,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any) -> int:
     """``run`` with its plotting process ``figures`` (None: figures drawn here, or none)."""
-    sc = _load_any(args.scenario, args.variant, set_values=dict(parse_assignment(s) for s in args.set),
+    sc = load_any(args.scenario, args.variant, set_values=dict(parse_assignment(s) for s in args.set),
                   replace=_replacements(args.replace), step=args.step, stop=args.stop, seed=args.seed,
                   **_loop_overrides(args))
     _isolate(sc, args.isolate, args.timeout)
@@ -308,7 +298,7 @@ def _validate_fmu(path: Path, strict: bool) -> int:
 def _validate(path: Path, variant: str | None, strict: bool = False, **overrides: Any) -> int:
     if path.suffix.lower() == ".fmu":
         return _validate_fmu(path, strict)
-    sc = _load_any(path, variant, **overrides)
+    sc = load_any(path, variant, **overrides)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ScenarioWarning)
         system = build_system(sc, emit_warnings=False)

@@ -104,6 +104,7 @@ __all__ = [
     "PlotSpec",
     "Scenario",
     "SimulationSpec",
+    "load_any",
     "load_scenario",
     "normalize_algorithm",
     "parse_assignment",
@@ -1035,3 +1036,29 @@ def load_scenario(
     return apply_overrides(sc, set_values=set_values, replace=replace, step=step, stop=stop,
                            algorithm=algorithm, seed=seed, delay_inputs=delay_inputs,
                            no_feedthrough=no_feedthrough)
+
+
+def load_any(path: str | Path, variant: str | None = None, **overrides: Any) -> Scenario:
+    """A scenario TOML file, an SSP (``.ssp``/``.ssd``/folder) or an ``OspSystemStructure.xml``.
+
+    ``overrides`` are those of :func:`load_scenario`. The SSP and OSP readers are imported only for
+    such a file (a ``.toml`` run does not pay for them; issue 13).
+
+    Raises
+    ------
+    ScenarioError
+        As :func:`load_scenario`, :func:`~orchestration.ssp_import.import_ssp` or
+        :func:`~orchestration.osp_import.import_osp`; a variant given for an SSP or OSP file.
+    """
+    if Path(path).suffix.lower() == ".toml" and not Path(path).is_dir():
+        return load_scenario(path, variant, **overrides)
+    from .osp_import import import_osp, is_osp_path
+    from .ssp_import import import_ssp, is_ssp_path
+
+    foreign = "an SSP" if is_ssp_path(path) else "an OSP system structure" if is_osp_path(path) else None
+    if foreign is None:
+        return load_scenario(path, variant, **overrides)
+    if variant is not None:
+        raise ScenarioError(f"{foreign} has no variants; export the variant instead "
+                            "(uuv-cosim export-ssp SCENARIO --variant NAME)", file=str(path), variable=variant)
+    return import_ssp(path, **overrides) if is_ssp_path(path) else import_osp(path, **overrides)

@@ -39,7 +39,7 @@ from .scenario import Scenario, apply_overrides, parse_scenario, whole_steps
 from .ssp import FMU_MIME, NS, OSP_ANNOTATION, SSD_NAME, UUV_ANNOTATION, q
 from .ssp_structure import Flat, Node, flatten, resolve_connections, xml_child, xml_children, xml_local
 
-__all__ = ["import_ssp", "is_ssp_path", "load_any", "ssp_table"]
+__all__ = ["import_ssp", "is_ssp_path", "ssp_table"]
 
 
 def _is(el: ET.Element, prefix: str, name: str) -> bool:
@@ -518,26 +518,3 @@ def is_ssp_path(path: str | Path) -> bool:
     """True for an ``.ssp`` archive, an ``.ssd`` file or a folder holding ``SystemStructure.ssd``."""
     p = Path(path)
     return p.suffix.lower() in (".ssp", ".ssd") or (p.is_dir() and (p / SSD_NAME).is_file())
-
-
-def load_any(path: str | Path, variant: str | None = None, **overrides: Any) -> Scenario:
-    """A scenario TOML file, an SSP (``.ssp``/``.ssd``/folder) or an ``OspSystemStructure.xml``.
-
-    ``overrides`` are those of :func:`~orchestration.scenario.load_scenario`.
-
-    Raises
-    ------
-    ScenarioError
-        As :func:`~orchestration.scenario.load_scenario`, :func:`import_ssp` or
-        :func:`~orchestration.osp_import.import_osp`; a variant given for an SSP or OSP file.
-    """
-    from .osp_import import import_osp, is_osp_path
-    from .scenario import load_scenario
-
-    foreign = "an SSP" if is_ssp_path(path) else "an OSP system structure" if is_osp_path(path) else None
-    if foreign is None:
-        return load_scenario(path, variant, **overrides)
-    if variant is not None:
-        raise ScenarioError(f"{foreign} has no variants; export the variant instead "
-                            "(uuv-cosim export-ssp SCENARIO --variant NAME)", file=str(path), variable=variant)
-    return import_ssp(path, **overrides) if is_ssp_path(path) else import_osp(path, **overrides)

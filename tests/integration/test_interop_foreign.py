@@ -83,7 +83,7 @@ def test_every_output_matches_libcosim_at_the_same_step(runs) -> None:
 
 
 def test_the_osp_file_and_the_ssd_give_the_same_system() -> None:
-    from orchestration.ssp_import import load_any
+    from orchestration.scenario import load_any
     from orchestration.system import build_system
 
     osp = build_system(load_any(FOREIGN / "dp-ship" / "OspSystemStructure.xml", stop=20.0), emit_warnings=False)
@@ -99,7 +99,7 @@ def test_gauss_seidel_runs_the_dp_ship_and_approaches_jacobi_as_h_shrinks() -> N
     import warnings
 
     from orchestration import run
-    from orchestration.ssp_import import load_any
+    from orchestration.scenario import load_any
 
     gaps = []
     for h in (0.04, 0.02):

@@ -14,7 +14,7 @@ import pytest
 from orchestration import ScenarioError
 from orchestration.osp import export_osp
 from orchestration.osp_import import import_osp, is_osp_path
-from orchestration.ssp_import import load_any
+from orchestration.scenario import load_any
 from orchestration.system import build_system
 
 MD = """<?xml version="1.0" encoding="UTF-8"?>

@@ -255,7 +255,7 @@ def test_osp_export_is_valid_for_libcosims_schema(scenario, tmp_path):
 
 def test_cli_export_and_load_any(tmp_path, capsys):
     from orchestration.cli import main
-    from orchestration.ssp_import import load_any
+    from orchestration.scenario import load_any
 
     _fmu(tmp_path / "Source.fmu", SOURCE_MD)
     _fmu(tmp_path / "Sink.fmu", SINK_MD)
