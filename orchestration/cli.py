@@ -190,10 +190,11 @@ def _figures_written(result: Any, figures: Any) -> str | None:
 
 
 def _isolate(sc: Scenario, names: Sequence[str], timeout: float | None) -> None:
-    """Apply ``--isolate`` and ``--timeout`` to the scenario's components."""
+    """Apply ``--isolate`` and ``--timeout`` to the scenario's components (and check the isolation's environment)."""
     from .checks import is_positive_number
     from .errors import suggest
 
+    isolation.check_environment()
     if timeout is not None:
         if not is_positive_number(timeout):
             raise ScenarioError(f"--timeout must be a positive number of seconds, got {timeout}", variable="--timeout")

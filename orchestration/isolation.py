@@ -73,6 +73,7 @@ from typing import Any
 import numpy as np
 
 from . import errors as _errors
+from . import placement
 from .errors import FMUCallError, SimulationFault
 from .isolation_worker import (
     ASLEEP_POLL,
@@ -105,14 +106,24 @@ from .isolation_worker import (
     Channel,
 )
 from .placement import GROUP as _GROUP
-from .placement import PLACEMENT_VARIABLE
+from .placement import PLACEMENT_VARIABLE, environment_choice
 from .scenario import ISOLATION_MODES
 from .signals import signal_name
 from .system import FMUInterface, StartValue, Variable
 
-__all__ = ["ISOLATION_MODES", "PLACEMENT_VARIABLE", "WORKER_START_VARIABLE", "InProcessWatchdog",
-           "IsolatedProcessError", "IsolatedSlave", "factory_for_system", "isolated_components", "isolating_factory",
-           "live_workers"]
+__all__ = [
+    "ISOLATION_MODES",
+    "PLACEMENT_VARIABLE",
+    "WORKER_START_VARIABLE",
+    "InProcessWatchdog",
+    "IsolatedProcessError",
+    "IsolatedSlave",
+    "check_environment",
+    "factory_for_system",
+    "isolated_components",
+    "isolating_factory",
+    "live_workers",
+]
 LOAD_TIMEOUT_MIN = 60.0
 """s: least time allowed for starting the worker and loading the FMU when a call limit is set."""
 CLOSE_TIMEOUT = 10.0
@@ -191,6 +202,14 @@ def _memfd(size: int) -> int:
 
 WORKER_START_VARIABLE = "UUV_COSIM_WORKER_START"
 """Environment variable: ``exec`` starts every worker as a new interpreter (default: forked from the master)."""
+WORKER_STARTS = ("fork", "exec")
+
+
+def check_environment() -> None:
+    """Refuse a value of :data:`WORKER_START_VARIABLE` or :data:`PLACEMENT_VARIABLE` that is not one of theirs
+    (ScenarioError), before any FMU is loaded."""
+    environment_choice(WORKER_START_VARIABLE, WORKER_STARTS)
+    placement.mode()
 
 
 def _fork_allowed() -> bool:
@@ -198,7 +217,7 @@ def _fork_allowed() -> bool:
     import threading
 
     return (hasattr(os, "fork") and threading.active_count() == 1
-            and os.environ.get(WORKER_START_VARIABLE, "fork") != "exec")
+            and environment_choice(WORKER_START_VARIABLE, WORKER_STARTS) == "fork")
 
 
 class _ForkedProcess:

@@ -20,7 +20,8 @@ from .isolation_worker import W_BUSY, W_STEPS
 if TYPE_CHECKING:
     from .isolation import IsolatedSlave
 
-__all__ = ["GROUP", "HEAVY_STEP", "OTHER_BUSY_MAX", "PLACEMENT_VARIABLE"]
+__all__ = ["GROUP", "HEAVY_STEP", "OTHER_BUSY_MAX", "PLACEMENT_MODES", "PLACEMENT_VARIABLE", "environment_choice",
+           "mode"]
 
 HEAVY_STEP = 30e-6
 """s: CPU time per step (mean of the first PROBE_STEPS) above which, under a parallel master, a worker
@@ -28,6 +29,29 @@ steps on another CPU than the master's, spinning (:class:`_Group`)."""
 PLACEMENT_VARIABLE = "UUV_COSIM_PLACEMENT"
 """Environment variable: ``off`` leaves the CPUs of the master and its workers to the scheduler; ``one-cpu`` keeps
 every worker on the master's CPU even under a parallel master (no probe, no spin mode) (:class:`_Group`)."""
+PLACEMENT_MODES = ("on", "off", "one-cpu")
+
+
+def environment_choice(variable: str, choices: Sequence[str]) -> str:
+    """The value of the environment variable ``variable`` (unset or empty: ``choices[0]``), one of ``choices``.
+
+    Raises
+    ------
+    ScenarioError
+        Any other value (a typo would otherwise silently mean the default).
+    """
+    from .errors import ScenarioError, suggest
+
+    value = os.environ.get(variable, "").strip().lower() or choices[0]
+    if value not in choices:
+        raise ScenarioError(f"environment variable set to {os.environ[variable]!r}; expected one of "
+                            f"{', '.join(choices)}", variable=variable, suggestions=suggest(value, choices))
+    return value
+
+
+def mode() -> str:
+    """The placement mode of :data:`PLACEMENT_VARIABLE`: ``on`` (the default), ``off`` or ``one-cpu``."""
+    return environment_choice(PLACEMENT_VARIABLE, PLACEMENT_MODES)
 
 
 def _current_cpu() -> int | None:
@@ -150,7 +174,7 @@ class _Group:
     def place(self) -> None:
         """At the first step of the run: the master and every member on the master's current CPU."""
         self.placed = True
-        if os.environ.get(PLACEMENT_VARIABLE, "on") == "off" or not hasattr(os, "sched_setaffinity"):
+        if mode() == "off" or not hasattr(os, "sched_setaffinity"):
             return
         mask = os.sched_getaffinity(0)
         if len(mask) < 2:
@@ -176,7 +200,7 @@ class _Group:
         CPU of the spinning worker).
         """
         if self.probed or not self.parallel or self.saved is None or self.cpus is None \
-                or os.environ.get(PLACEMENT_VARIABLE) == "one-cpu":
+                or mode() == "one-cpu":
             return
         self.probed = True
         others = sorted(self.saved - self.cpus)

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from helpers import error_lines, run_cli
 
 from orchestration import load_scenario, placement, run
 from orchestration.isolation import PLACEMENT_VARIABLE, WORKER_START_VARIABLE, isolating_factory, live_workers
@@ -304,3 +305,18 @@ def test_no_worker_goes_apart_when_other_work_keeps_the_cpus_busy(s1_file: Path)
             os.waitpid(pid, 0)
     assert result.ok and seen["controller"][-1][0] == pytest.approx(LONG)
     assert not any(flag for *_, flag in seen["controller"])
+
+
+@pytest.mark.parametrize(("variable", "typo", "nearest"), [(PLACEMENT_VARIABLE, "of", "off"),
+                                                           (WORKER_START_VARIABLE, "exc", "exec")])
+def test_a_mistyped_isolation_environment_variable_is_refused_before_any_fmu_loads(
+        s1_file: Path, tmp_path: Path, tmpdir_private: Path, variable: str, typo: str, nearest: str) -> None:
+    """A typo would otherwise silently mean the default placement or worker start: one line, status 2, nothing run."""
+    out = tmp_path / "out"
+    code, _, err = run_cli(["run", str(s1_file), "--isolate", "controller", "--no-plots", "--out", str(out)],
+                           tmpdir_private, env={variable: typo})
+    lines = error_lines(err)
+    assert code == 2 and len(lines) == 1, err
+    assert variable in lines[0] and repr(typo) in lines[0] and f"'{nearest}'" in lines[0], lines[0]
+    assert "Traceback" not in err
+    assert not out.exists() and not list(tmpdir_private.iterdir())  # refused before the output folder and any FMU
