@@ -323,6 +323,7 @@ def build_manifest(system: System, *, algorithm: str, step: float, status: str, 
             "generation_tool": itf.generation_tool, "step_multiple": inst.step_multiple,
             "start_values": {sv.variable.name: sv.value for sv in inst.start_values},
             "replaced_from": str(spec.replaced_from) if spec.replaced_from else None,
+            "isolation": spec.isolation, "worker": spec.worker, "call_timeout": spec.call_timeout,
         }
     return {
         "scenario": {"name": sc.name, "file": sc.file, "sha256": sc.sha256, "variant": sc.variant,
