@@ -105,8 +105,9 @@ def _add_run(sub: Any) -> None:
     r.add_argument("--out", type=Path, help="output folder (default results/<scenario>[_<variant>])")
     r.add_argument("--overwrite", action="store_true",
                    help="replace an earlier run's results in --out (only the files the project wrote)")
-    r.add_argument("--isolate", action="append", default=[], metavar="NAME|all",
-                   help="host the component's FMU in a worker process of its own (repeatable; 'all')")
+    r.add_argument("--isolate", action="append", default=[], metavar="NAME[:WORKER]",
+                   help="host the component's FMU in a worker process of its own, or in worker group WORKER's "
+                        "(shared by the components given it); NAME may be a pattern ('*_2', 'all') (repeatable)")
     r.add_argument("--timeout", type=float, metavar="S",
                    help="time limit of each FMI call, s: an isolated FMU over it is killed (a fault); "
                         "in-process, a warning says to isolate it")
@@ -192,19 +193,16 @@ def _figures_written(result: Any, figures: Any) -> str | None:
 def _isolate(sc: Scenario, names: Sequence[str], timeout: float | None) -> None:
     """Apply ``--isolate`` and ``--timeout`` to the scenario's components (and check the isolation's environment)."""
     from .checks import is_positive_number
-    from .errors import suggest
 
     isolation.check_environment()
     if timeout is not None:
         if not is_positive_number(timeout):
             raise ScenarioError(f"--timeout must be a positive number of seconds, got {timeout}", variable="--timeout")
         sc.simulation.call_timeout = timeout
-    for name in names:
-        if name != "all" and name not in sc.components:
-            raise ScenarioError(f"--isolate: unknown component '{name}'", file=sc.file, component=name,
-                                suggestions=suggest(name, [*sc.components, "all"]))
-        for target in list(sc.components) if name == "all" else [name]:
+    for item in names:
+        for target, worker in isolation.isolate_option(item, sc.components, sc.file):
             sc.components[target].isolation = "process"
+            sc.components[target].worker = worker
 
 
 def _execute(system: Any, out: Path, progress: bool | None, pacer: Any = None, **options: Any) -> Any:

@@ -14,8 +14,10 @@ Every template component ``c`` becomes ``c_1 ... c_N`` (same FMU, same start val
 vehicle's own ones). A connection, recorded signal, metric, plot, event, ``seed_to`` entry or
 variant entry that names a template component is repeated once per vehicle with the names
 rewritten; one that names none is kept as it is (shared components, e.g. a common current).
-Metrics and plots of vehicle i get the suffix ``_i``. A component of the file named like a
-generated one (``plant_1`` beside a template ``plant``) is refused, never dropped.
+Metrics and plots of vehicle i get the suffix ``_i``, and so does the ``worker`` group of a template
+component (``worker = "vehicle"``: each vehicle's components share the process ``vehicle_i``). A
+component of the file named like a generated one (``plant_1`` beside a template ``plant``) is
+refused, never dropped.
 """
 
 from __future__ import annotations
@@ -103,8 +105,13 @@ def _expand_components(components: Mapping[str, Any], template: Sequence[str], c
                 component=name)
     out: dict[str, Any] = {}
     for name, table in components.items():
-        for new in [f"{name}_{i}" for i in range(1, count + 1)] if name in template else [name]:
-            out[new] = copy.deepcopy(table)
+        if name not in template:
+            out[name] = copy.deepcopy(table)
+            continue
+        for i in range(1, count + 1):
+            out[f"{name}_{i}"] = new = copy.deepcopy(table)
+            if isinstance(new, dict) and isinstance(new.get("worker"), str):
+                new["worker"] = f"{new['worker']}_{i}"  # one worker process per vehicle
     return out
 
 

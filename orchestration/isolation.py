@@ -76,6 +76,7 @@ from . import errors as _errors
 from . import placement
 from .errors import FMUCallError, SimulationFault
 from .isolation_worker import (
+    ADOPT,
     ASLEEP_POLL,
     C_DIRTY,
     C_H,
@@ -94,6 +95,7 @@ from .isolation_worker import (
     OP_STEP,
     PROBE_STEPS,
     SLOW,
+    SOLO,
     SPIN_AFTER,
     STEP_FRAME,
     STEP_REPLY,
@@ -120,6 +122,7 @@ __all__ = [
     "IsolatedSlave",
     "check_environment",
     "factory_for_system",
+    "isolate_option",
     "isolated_components",
     "isolating_factory",
     "live_workers",
@@ -138,7 +141,7 @@ _IN_WORKER = False  # set in a forked worker: the master's slaves it inherited a
 
 def live_workers() -> list[int]:
     """Process ids of worker processes started by this module and not yet reaped."""
-    return sorted(s.pid for s in list(_LIVE) if s.pid is not None)
+    return sorted({s.pid for s in list(_LIVE) if s.pid is not None})
 
 
 class IsolatedProcessError(FMUCallError):
@@ -276,6 +279,105 @@ def _start_worker(sock: Any, stderr: Any, tmp: str, python: str | None) -> Any:
         pass_fds=(sock.fileno(),), env=env, stdin=subprocess.DEVNULL, stderr=stderr, start_new_session=True)
 
 
+class _WorkerProcess:
+    """A worker process and what it owns, shared by the components it hosts (one, or a worker group).
+
+    Its private temporary folder (``TMPDIR`` of the worker: fmpy extracts the FMUs there), its standard
+    error file, and the host channel on which each component's socket is sent (:meth:`adopt`). Ended
+    by :meth:`release` of its last component: the host channel closed, the process awaited (killed
+    when it lingers), the folder removed.
+    """
+
+    def __init__(self, label: str, python: str | None) -> None:
+        import socket  # here, not before a run's first step: only isolated FMUs need it (issue 13)
+
+        self.label = label
+        self.solo = False  # the process hosts one component only (no group): told so with its adoption
+        self.members = 0
+        self.tmp = tempfile.mkdtemp(prefix=f"uuv-cosim-worker-{label}-")
+        self.err = tempfile.TemporaryFile(dir=self.tmp)  # noqa: SIM115 (open for the worker's life)
+        parent, child = socket.socketpair()
+        try:
+            self.proc = _start_worker(child, self.err, self.tmp, python)
+        except BaseException:
+            parent.close()
+            self.cleanup_files()
+            raise
+        finally:
+            child.close()
+        self.pid: int = self.proc.pid
+        self.host = Channel(parent)
+
+    @classmethod
+    def acquire(cls, group: str | None, name: str, python: str | None) -> _WorkerProcess:
+        """The process of worker group ``group`` (started by its first component), or a new one for ``name`` alone."""
+        if group is None:
+            proc = cls(name, python)
+            proc.solo = True
+            return proc
+        proc = _GROUPS.get(group)
+        if proc is None or proc.proc.poll() is not None:
+            proc = _GROUPS[group] = cls(group, python)
+        return proc
+
+    def adopt(self) -> Channel:
+        """A new component's channel: a socket pair, one end sent to the worker."""
+        import socket
+
+        parent, child = socket.socketpair()
+        try:
+            self.host.send(ADOPT + SOLO if self.solo else ADOPT, [child.fileno()])
+        except OSError:  # a dead worker: the component's first call says so
+            pass
+        finally:
+            child.close()
+        self.members += 1
+        return Channel(parent)
+
+    def kill(self) -> None:
+        """SIGKILL the worker's process group and reap it."""
+        with contextlib.suppress(ProcessLookupError, PermissionError, OSError):
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        with contextlib.suppress(Exception):
+            self.proc.wait(timeout=10)
+
+    def stderr_tail(self) -> str:
+        """The last :data:`_STDERR_TAIL` bytes the worker wrote to its standard error."""
+        try:
+            self.err.seek(0, os.SEEK_END)
+            size = self.err.tell()
+            self.err.seek(max(0, size - _STDERR_TAIL))
+            return self.err.read().decode("utf-8", "replace")
+        except (OSError, ValueError):
+            return ""
+
+    def release(self, failed: bool) -> bool:
+        """A component is closed (``failed``: its close went wrong). The last one ends the process: True then."""
+        self.members -= 1
+        if failed:
+            self.kill()
+        if self.members > 0:
+            return False
+        if _GROUPS.get(self.label) is self:
+            del _GROUPS[self.label]
+        with contextlib.suppress(Exception):
+            self.host.close()
+        try:
+            self.proc.wait(timeout=CLOSE_TIMEOUT)
+        except BaseException:  # lingering, or interrupted: killed (close must not raise)
+            self.kill()
+        return True
+
+    def cleanup_files(self) -> None:
+        with contextlib.suppress(Exception):
+            self.err.close()
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+_GROUPS: dict[str, _WorkerProcess] = {}
+"""The processes of the worker groups in use in this master, by group name."""
+
+
 class IsolatedSlave:
     """An FMU hosted in a worker process, with the interface of :class:`~orchestration.slave.FMUSlave`.
 
@@ -293,10 +395,13 @@ class IsolatedSlave:
         Ask the FMU to log (kept by the worker, quoted in fault messages).
     python : str, optional
         Interpreter of the worker (default: this one).
+    worker : str, optional
+        Worker group: the components of one group share one worker process (started by the first of
+        them, with its ``python``), where their FMUs step one after the other. None: a process of its own.
     """
 
     def __init__(self, name: str, fmu: str | Path, interface: FMUInterface, *, timeout: float | None = None,
-                 logging_on: bool = True, python: str | None = None) -> None:
+                 logging_on: bool = True, python: str | None = None, worker: str | None = None) -> None:
         if timeout is not None and not (timeout > 0 and np.isfinite(timeout)):
             raise ValueError(f"component '{name}': call time limit must be a positive number of s, got {timeout!r}")
         self.name = name
@@ -323,22 +428,14 @@ class IsolatedSlave:
         self._call3 = f"fmi{interface.fmi_version[0]}"
         self._step_call, self._get_call = f"{self._call3}DoStep", f"{self._call3}Get"  # named once, not per step
         self._last_state: dict[str, Any] = {"log": [], "warnings": 0, "status": 0}
-        self._tmp = tempfile.mkdtemp(prefix=f"uuv-cosim-worker-{name}-")
-        self._err = tempfile.TemporaryFile(dir=self._tmp)  # noqa: SIM115 (open for the worker's life)
-        import socket  # here, not before a run's first step: only isolated FMUs need it (issue 13)
-
-        parent, child = socket.socketpair()
-        try:
-            self._proc = _start_worker(child, self._err, self._tmp, python)
-        except BaseException:
-            parent.close()
-            self._cleanup_files()
-            raise
-        finally:
-            child.close()
-        self.pid = self._proc.pid
+        self.worker = worker
+        self._closed = True  # until the process is there (nothing to close before)
+        self._host = _WorkerProcess.acquire(worker, name, python)
+        self._closed = False
+        self._proc = self._host.proc
+        self.pid = self._host.pid
         _LIVE.add(self)
-        self._conn = Channel(parent)
+        self._conn = self._host.adopt()
         self._deferred: tuple[str, float | None, float | None] | None = None  # a reply awaited with the next call
         try:
             load_limit = None if timeout is None else max(timeout, LOAD_TIMEOUT_MIN)
@@ -351,19 +448,10 @@ class IsolatedSlave:
     # ------------------------------------------------------------------ transport
 
     def _stderr_tail(self) -> str:
-        try:
-            self._err.seek(0, os.SEEK_END)
-            size = self._err.tell()
-            self._err.seek(max(0, size - _STDERR_TAIL))
-            return self._err.read().decode("utf-8", "replace")
-        except (OSError, ValueError):
-            return ""
+        return self._host.stderr_tail()
 
     def _kill(self) -> None:
-        with contextlib.suppress(ProcessLookupError, PermissionError, OSError):
-            os.killpg(self._proc.pid, signal.SIGKILL)
-        with contextlib.suppress(Exception):
-            self._proc.wait(timeout=10)
+        self._host.kill()
 
     def _died(self, call: str, t: float | None, timed_out: float | None = None) -> IsolatedProcessError:
         """The fault of a worker that ended (or was killed after ``timed_out`` s) during ``call``."""
@@ -724,8 +812,10 @@ class IsolatedSlave:
         if self._closed:
             return
         self._closed = True
+        failed = self._dead is not None  # a dead worker: its process is reaped (and its group's other FMUs fail)
         try:
             if self._dead is None and self._proc.poll() is None:
+                failed = True  # until the worker answers the close
                 try:
                     if self._deferred is not None:
                         self._deferred = None
@@ -739,25 +829,23 @@ class IsolatedSlave:
                         self._last_state = pickle.loads(reply[1:])
                         self.log = list(self._last_state.get("log", self.log))
                     self._post(bytes([SLOW]) + pickle.dumps(("close",)))
-                    self._recv(CLOSE_TIMEOUT)
-                    self._proc.wait(timeout=CLOSE_TIMEOUT)
+                    failed = self._recv(CLOSE_TIMEOUT) is None
                 except (OSError, EOFError, ValueError, subprocess.TimeoutExpired):
                     pass
-            if self._proc.poll() is None:
-                self._kill()
         except BaseException:  # close must not raise (KeyboardInterrupt included): kill and clean up
-            self._kill()
+            failed = True
         finally:
             with contextlib.suppress(Exception):
                 self._conn.close()
             _GROUP.leave(self)
             self._release_buffer()
-            tail = self._stderr_tail() if self._dead is None else ""
-            if tail.strip():
-                with contextlib.suppress(Exception):
-                    sys.stderr.write(tail if tail.endswith("\n") else tail + "\n")
-            self._cleanup_files()
             _LIVE.discard(self)
+            if self._host.release(failed):  # the last component of the process: ended, its folder removed
+                tail = self._stderr_tail() if self._dead is None else ""
+                if tail.strip():
+                    with contextlib.suppress(Exception):
+                        sys.stderr.write(tail if tail.endswith("\n") else tail + "\n")
+                self._host.cleanup_files()
 
     def _close_pending(self) -> None:
         """At close: the reply to the step in flight, dropped (the control block's, and its failure if any)."""
@@ -783,11 +871,6 @@ class IsolatedSlave:
                 self._mm.close()
             self._mm = None
 
-    def _cleanup_files(self) -> None:
-        with contextlib.suppress(Exception):
-            self._err.close()
-        shutil.rmtree(self._tmp, ignore_errors=True)
-
     def __del__(self) -> None:
         if not getattr(self, "_closed", True) and not _IN_WORKER:  # never in a forked worker
             self.close()
@@ -796,7 +879,7 @@ class IsolatedSlave:
 
 
 def isolating_factory(isolate: Collection[str] | str, timeouts: Mapping[str, float | None] | None = None, *,
-                      default_timeout: float | None = None,
+                      default_timeout: float | None = None, workers: Mapping[str, str | None] | None = None,
                       fallback: Callable[[str, Any, Path], Any] | None = None) -> Callable[[str, Any, Path], Any]:
     """A slave factory for :class:`orchestration.execution.Execution` that isolates some components.
 
@@ -808,14 +891,18 @@ def isolating_factory(isolate: Collection[str] | str, timeouts: Mapping[str, flo
         Per-component call time limit, s (isolated components only).
     default_timeout : float, optional
         Call time limit of the isolated components without their own, s.
+    workers : mapping of str to str, optional
+        Worker group of each isolated component (those of one group share a worker process; absent or
+        None: a process of its own).
     fallback : callable, optional
         Factory of the other components (default: :class:`~orchestration.slave.FMUSlave`).
     """
-    timeouts = dict(timeouts or {})
+    timeouts, workers = dict(timeouts or {}), dict(workers or {})
 
     def factory(name: str, instance: Any, fmu: Path) -> Any:
         if isolate == "all" or name in isolate:
-            return IsolatedSlave(name, fmu, instance.interface, timeout=timeouts.get(name, default_timeout))
+            return IsolatedSlave(name, fmu, instance.interface, timeout=timeouts.get(name, default_timeout),
+                                 worker=workers.get(name))
         if fallback is not None:
             return fallback(name, instance, fmu)
         from .slave import FMUSlave
@@ -823,6 +910,42 @@ def isolating_factory(isolate: Collection[str] | str, timeouts: Mapping[str, flo
         return FMUSlave(name, fmu, instance.interface)
 
     return factory
+
+
+def isolate_option(item: str, components: Collection[str], file: str | None = None) -> list[tuple[str, str | None]]:
+    """The components named by one ``--isolate NAME[:WORKER]``, each with its worker group (None: a process of its
+    own). NAME is a component, ``all`` or a pattern (``fnmatch``: ``*_2``); a component named with a colon is
+    taken whole.
+
+    Raises
+    ------
+    ScenarioError
+        An unknown component or a pattern that matches none (with the nearest names), a bad worker name.
+    """
+    import fnmatch
+
+    from .errors import ScenarioError, suggest
+    from .scenario import WORKER_NAME
+
+    name, worker = item, None
+    if item not in components and ":" in item:
+        name, worker = item.rsplit(":", 1)
+        if not WORKER_NAME.fullmatch(worker):
+            raise ScenarioError(f"--isolate {item}: the worker group must be a name of letters, digits, '_', '.' "
+                                f"or '-', got {worker!r}", file=file, variable="--isolate")
+    if name == "all":
+        targets = list(components)
+    elif name in components:
+        targets = [name]
+    elif any(c in name for c in "*?["):
+        targets = [c for c in components if fnmatch.fnmatchcase(c, name)]
+        if not targets:
+            raise ScenarioError(f"--isolate: the pattern '{name}' matches no component", file=file, component=name,
+                                suggestions=suggest(name, [*components, "all"]))
+    else:
+        raise ScenarioError(f"--isolate: unknown component '{name}'", file=file, component=name,
+                            suggestions=suggest(name, [*components, "all"]))
+    return [(t, worker) for t in targets]
 
 
 def isolated_components(system: Any) -> dict[str, float | None]:
@@ -844,7 +967,8 @@ def factory_for_system(system: Any, fallback: Callable[[str, Any, Path], Any] | 
     isolated = isolated_components(system)
     if not isolated:
         return None
-    return isolating_factory(set(isolated), isolated, fallback=fallback)
+    workers = {name: getattr(system.scenario.components[name], "worker", None) for name in isolated}
+    return isolating_factory(set(isolated), isolated, workers=workers, fallback=fallback)
 
 
 class InProcessWatchdog:

@@ -58,6 +58,10 @@ SLOW = 0xFF
 """First byte of a pickled slow command (never a hot opcode)."""
 WAKE = b"\x03"
 """A message that only wakes the other end (spin mode: it was asleep on the socket); read and dropped."""
+ADOPT = b"\x04"
+"""Host-channel message: host the component whose socket comes with it (``SCM_RIGHTS``); followed by
+:data:`SOLO` for the only component of a process of its own (no worker group)."""
+SOLO = b"\x01"
 
 # The control block at the start of the shared buffer (uint64 / float64 slots; the values follow it).
 # The master writes the first cache lines, the worker the ones from W_REPLY on (never the same line).
@@ -378,6 +382,148 @@ class _Worker:
             self.slave = None
 
 
+class _Host:
+    """The worker process: the components it hosts (a :class:`_Worker` each, with its own socket and shared
+    buffer) and the host channel on which the master sends the socket of each new one (``ADOPT``, the
+    descriptor with it). One component, or several: a worker group (``worker = "NAME"``), whose FMUs
+    step one after the other in this process while the master steps the others.
+
+    Serves until the host channel is closed and every component is closed (or its socket ended).
+    """
+
+    def __init__(self, host: Channel) -> None:
+        import select
+
+        self.host: Channel | None = host
+        self.members: dict[int, _Worker] = {}  # socket descriptor -> component
+        self.solo: _Worker | None = None  # the only component of a process of its own (no group)
+        self.poller = select.poll()
+        self.poller.register(host.fileno(), select.POLLIN)
+
+    def serve(self) -> None:
+        while self.host is not None or self.members:
+            if self.solo is not None:  # the process's only component: its own loop, as fast as it gets
+                self.solo.serve()
+                return
+            for fd in self._ready():
+                if self.host is not None and fd == self.host.fileno():
+                    self._adopt()
+                elif fd in self.members:
+                    self._serve_one(self.members[fd])
+
+    def _adopt(self) -> None:
+        """The next message of the host channel: a component's socket, or the end (no more components)."""
+        import select
+        import socket
+
+        host = self.host
+        assert host is not None
+        try:
+            msg = host.recv()
+        except (EOFError, OSError):
+            self.poller.unregister(host.fileno())
+            host.close()
+            self.host = None
+            return
+        if msg[:1] == ADOPT and host.fds:
+            fd = host.fds.pop(0)
+            member = _Worker(Channel(socket.socket(fileno=fd), fds=True))
+            if msg[1:] == SOLO and not self.members:
+                self.solo = member
+                return
+            self.members[fd] = member
+            self.poller.register(fd, select.POLLIN)
+
+    def _drop(self, member: _Worker) -> None:
+        fd = member.conn.fileno()
+        self.members.pop(fd, None)
+        with contextlib.suppress(KeyError, ValueError):
+            self.poller.unregister(fd)
+        member.conn.close()
+
+    def _serve_one(self, member: _Worker) -> None:
+        """Answer one command of ``member``: a step in its control block (spin mode) or a message on its socket."""
+        try:
+            if member.spin and member.q[C_SEQ] != member.done:
+                member.done = member.q[C_SEQ]
+                if member.q[C_OP] != OP_SOCKET:
+                    member.control_step()
+                    return
+            msg = member.conn.recv()  # the command (announced in the block, or not in spin mode), or a wake-up
+            while msg == WAKE:
+                if not member.conn._rest:
+                    return
+                msg = member.conn.recv()
+        except (EOFError, OSError):
+            member.finish()
+            self._drop(member)
+            return
+        if not member.handle(msg):
+            self._drop(member)
+
+    def _ready(self) -> list[int]:
+        """Descriptors (host, components) with a command: blocks until there is one.
+
+        Components in spin mode are watched in their control blocks for :data:`WORKER_SPIN` s (the
+        sockets polled every :data:`_POLL_EVERY` looks), then this process sleeps on the sockets (each
+        block's ``W_ASLEEP`` set: the master sends :data:`WAKE`), looking at the blocks again every
+        :data:`ASLEEP_POLL` s.
+        """
+        buffered = [fd for fd, m in self.members.items() if m.conn._rest]  # read already: poll cannot tell
+        if self.host is not None and self.host._rest:
+            buffered.append(self.host.fileno())
+        if buffered:
+            return buffered
+        spinning = [m for m in self.members.values() if m.spin]
+        if not spinning:
+            return [fd for fd, _ in self.poller.poll()]
+        found = _watch(spinning, self.poller, WORKER_SPIN)
+        if found:
+            return found
+        for m in spinning:
+            m.q[W_ASLEEP] = 1
+        try:
+            while not (found := _watch(spinning, self.poller, 0.0)):
+                found = [fd for fd, _ in self.poller.poll(ASLEEP_POLL * 1000.0)]
+            return found
+        finally:
+            for m in spinning:
+                m.q[W_ASLEEP] = 0
+
+
+_POLL_EVERY = 64
+"""Looks at the spinning components' control blocks between two polls of the sockets (~5 µs)."""
+
+
+def _watch(spinning: list[_Worker], poller: Any, spin: float) -> list[int]:
+    """Descriptors of the components whose control block holds a new command, or of the sockets with a message,
+    watched for ``spin`` s at most (0: one look)."""
+    clock = time.perf_counter
+    until = clock() + spin
+    if len(spinning) == 1:
+        m = spinning[0]
+        q, done = m.q, m.done
+        while True:
+            for _ in range(_POLL_EVERY):
+                if q[C_SEQ] != done:
+                    return [m.conn.fileno()]
+            ready = poller.poll(0)
+            if ready:
+                return [fd for fd, _ in ready]
+            if clock() >= until:
+                return []
+    while True:
+        for _ in range(_POLL_EVERY // len(spinning) + 1):
+            found = [m.conn.fileno() for m in spinning if m.q[C_SEQ] != m.done]
+            if found:
+                return found
+        ready = poller.poll(0)
+        if ready:
+            return [fd for fd, _ in ready]
+        if clock() >= until:
+            return []
+
+
 _ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
@@ -416,7 +562,7 @@ def main(argv: list[str] | None = None) -> None:
     conn = Channel(socket.socket(fileno=int(args[0])), fds=True)
     status = 0
     try:
-        _Worker(conn).serve()
+        _Host(conn).serve()
     except BaseException:  # the parent sees the end of the connection and the status
         status = 4
     from .process_exit import exit_process
@@ -452,7 +598,7 @@ def forked_main(sock: Any, stderr_fd: int, tmp: str) -> NoReturn:
         one_compute_thread()
         tempfile.tempdir = None
         status = 0
-        _Worker(Channel(sock, fds=True)).serve()
+        _Host(Channel(sock, fds=True)).serve()
     except BaseException:  # the parent sees the end of the connection and the status
         status = 4
     finally:

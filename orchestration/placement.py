@@ -111,6 +111,17 @@ def _mean_step(slave: IsolatedSlave) -> float:
     return d[W_BUSY] / q[W_STEPS] if q is not None and q[W_STEPS] else 0.0
 
 
+def _heavy_processes(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[IsolatedSlave]]]:
+    """The worker processes whose steps took more than :data:`HEAVY_STEP` of CPU time on average (the sum over
+    the FMUs a process hosts: a worker group steps them one after the other), heaviest first: (pid, members)."""
+    by_pid: dict[int, list[IsolatedSlave]] = {}
+    for m in members:
+        if m.pid is not None:
+            by_pid.setdefault(m.pid, []).append(m)
+    load = {pid: sum(_mean_step(m) for m in ms) for pid, ms in by_pid.items()}
+    return [(pid, by_pid[pid]) for pid in sorted(by_pid, key=load.__getitem__, reverse=True) if load[pid] > HEAVY_STEP]
+
+
 def _one_blas_thread() -> Any:
     """Limit the BLAS libraries loaded in the master to one thread (threadpoolctl): the limiter, or None.
 
@@ -194,8 +205,9 @@ class _Group:
 
         Under a parallel master, when the group is placed and the machine was otherwise idle during
         the probe (the CPUs' busy time from ``/proc/stat`` less the run's own processes' less than
-        :data:`OTHER_BUSY_MAX` of a CPU): the workers whose steps took more than :data:`HEAVY_STEP`
-        of CPU time on average, heaviest first, one per CPU of the master's mask but its own. The
+        :data:`OTHER_BUSY_MAX` of a CPU): the worker processes whose steps took more than :data:`HEAVY_STEP`
+        of CPU time on average (summed over the FMUs of a worker group), heaviest first, one per CPU of the
+        master's mask but its own. The
         master's BLAS libraries are then held to one thread (their spinning threads would take the
         CPU of the spinning worker).
         """
@@ -206,17 +218,17 @@ class _Group:
         others = sorted(self.saved - self.cpus)
         if not others or _others_load(self.stat, _cpu_times(), self.ticks, self._ticks(), self.saved) > OTHER_BUSY_MAX:
             return
-        heavy = sorted((m for m in self.members if _mean_step(m) > HEAVY_STEP), key=_mean_step, reverse=True)
-        for cpu, m in zip(others, heavy, strict=False):
-            if _set_affinity(m.pid, {cpu}):
-                m._spread = True
-                self.spread_out.append(m)
+        for cpu, (pid, members) in zip(others, _heavy_processes(self.members), strict=False):
+            if _set_affinity(pid, {cpu}):
+                for m in members:
+                    m._spread = True
+                self.spread_out.extend(members)
         if self.spread_out:
             self.blas = _one_blas_thread()
 
     def _ticks(self) -> int:
         """CPU time of the master and the members' workers so far, clock ticks."""
-        return _process_ticks(["self", *(m.pid for m in self.members)])
+        return _process_ticks(["self", *dict.fromkeys(m.pid for m in self.members)])
 
     def _pin(self, pid: int | None) -> None:
         if pid is not None and self.cpus is not None:

@@ -83,6 +83,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import math
+import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -124,9 +125,12 @@ _TOP_KEYS = ("extends", "name", "description", "simulation", "components", "conn
 _SIM_KEYS = ("start", "stop", "step", "algorithm", "seed", "seed_to", "check_finite", "call_timeout",
              "delay_inputs")
 _COMP_KEYS = ("fmu", "step_multiple", "start_values", "direct_feedthrough", "description", "isolation",
-              "call_timeout")
+              "call_timeout", "worker")
 ISOLATION_MODES = ("none", "process")
-"""A component's ``isolation``: hosted in the master's process, or in a worker process of its own."""
+"""A component's ``isolation``: hosted in the master's process, or in a worker process (its own, or its
+``worker`` group's)."""
+WORKER_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+"""A worker group's name (it names the group's temporary folder)."""
 _CONN_KEYS = ("from", "to", "delay", "factor", "offset")
 _CONN_REQUIRED = ("from", "to")
 _REC_KEYS = ("signals",)
@@ -194,10 +198,14 @@ class ComponentSpec:
     replaced_from : pathlib.Path or None
         The FMU this component replaced (substitution), if any.
     isolation : str
-        ``"none"`` (in the master's process) or ``"process"`` (a worker process of its own, see
+        ``"none"`` (in the master's process) or ``"process"`` (a worker process, see
         :mod:`orchestration.isolation`).
     call_timeout : float or None
         Time limit of each of its FMI calls when isolated, s (None: the simulation's).
+    worker : str or None
+        Worker group (``isolation = "process"``): the components of one group share a worker process,
+        where their FMUs step one after the other (under Jacobi, in parallel with the master's). None:
+        a process of its own.
     """
 
     name: str
@@ -209,6 +217,7 @@ class ComponentSpec:
     replaced_from: Path | None = None
     isolation: str = "none"
     call_timeout: float | None = None
+    worker: str | None = None
 
 
 @dataclass
@@ -437,9 +446,25 @@ def _parse_component(name: str, table: Any, base: Path, file: str) -> ComponentS
         start_values=dict(sv),
         direct_feedthrough=dft,
         description=str(t.get("description", "")),
-        isolation=_isolation(t.get("isolation", "none"), file, name),
+        isolation=_isolation(t.get("isolation", "process" if "worker" in t else "none"), file, name),
         call_timeout=_call_timeout(t.get("call_timeout"), f"components.{name}.call_timeout", file, name),
+        worker=_worker(t, file, name),
     )
+
+
+def _worker(t: Mapping[str, Any], file: str, component: str) -> str | None:
+    """A component's worker group (``worker``; it implies ``isolation = "process"``), or None."""
+    if "worker" not in t:
+        return None
+    value = t["worker"]
+    if not isinstance(value, str) or not WORKER_NAME.fullmatch(value):
+        raise ScenarioError(f"worker must be a name of letters, digits, '_', '.' or '-' (a worker group), "
+                            f"got {value!r}", file=file, component=component, variable="worker")
+    if t.get("isolation", "process") != "process":
+        raise ScenarioError(f"worker = {value!r} hosts the component in a worker process: it needs isolation = "
+                            f"'process' (or no isolation key), got {t['isolation']!r}", file=file,
+                            component=component, variable="isolation", suggestions=["process"])
+    return value
 
 
 def _isolation(value: Any, file: str, component: str) -> str:
@@ -701,7 +726,8 @@ def _replace(sc: Scenario, comp: str, spec: Any, base: Path, where: str) -> None
     sc.components[comp] = ComponentSpec(name=comp, fmu=new_path, step_multiple=old.step_multiple,
                                         start_values=start, direct_feedthrough=None,
                                         description=old.description, replaced_from=old.fmu,
-                                        isolation=old.isolation, call_timeout=old.call_timeout)
+                                        isolation=old.isolation, call_timeout=old.call_timeout,
+                                        worker=old.worker)
 
 
 def apply_variant(sc: Scenario, variant: str) -> Scenario:
