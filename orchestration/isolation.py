@@ -312,13 +312,13 @@ class _WorkerProcess:
     def acquire(cls, group: str | None, name: str, python: str | None) -> _WorkerProcess:
         """The process of worker group ``group`` (started by its first component), or a new one for ``name`` alone."""
         if group is None:
-            proc = cls(name, python)
-            proc.solo = True
-            return proc
-        proc = _GROUPS.get(group)
-        if proc is None or proc.proc.poll() is not None:
-            proc = _GROUPS[group] = cls(group, python)
-        return proc
+            alone = cls(name, python)
+            alone.solo = True
+            return alone
+        shared = _GROUPS.get(group)
+        if shared is None or shared.proc.poll() is not None:
+            shared = _GROUPS[group] = cls(group, python)
+        return shared
 
     def adopt(self) -> Channel:
         """A new component's channel: a socket pair, one end sent to the worker."""

@@ -384,9 +384,10 @@ class _Worker:
 
 class _Host:
     """The worker process: the components it hosts (a :class:`_Worker` each, with its own socket and shared
-    buffer) and the host channel on which the master sends the socket of each new one (``ADOPT``, the
-    descriptor with it). One component, or several: a worker group (``worker = "NAME"``), whose FMUs
-    step one after the other in this process while the master steps the others.
+    buffer) and the host channel on which the master sends the socket of each new one (:data:`ADOPT`, the
+    descriptor with it). One component (:data:`SOLO`: served by its own loop), or several: a worker group
+    (``worker = "NAME"``), whose FMUs step one after the other in this process while the master steps the
+    others.
 
     Serves until the host channel is closed and every component is closed (or its socket ended).
     """
@@ -399,17 +400,40 @@ class _Host:
         self.solo: _Worker | None = None  # the only component of a process of its own (no group)
         self.poller = select.poll()
         self.poller.register(host.fileno(), select.POLLIN)
+        self.changed = True  # a component came, went or changed its mode since the last look
 
     def serve(self) -> None:
         while self.host is not None or self.members:
             if self.solo is not None:  # the process's only component: its own loop, as fast as it gets
                 self.solo.serve()
                 return
-            for fd in self._ready():
+            self.changed = False
+            spinning = [m for m in self.members.values() if m.spin]
+            if spinning and len(spinning) == len(self.members) and self._scan(spinning):
+                continue
+            for fd in self._ready(spinning):
                 if self.host is not None and fd == self.host.fileno():
                     self._adopt()
                 elif fd in self.members:
                     self._serve_one(self.members[fd])
+
+    def _scan(self, spinning: list[_Worker]) -> bool:
+        """Every component in spin mode: serve the commands of their control blocks in turn, until a component
+        changes (True) or none came for :data:`WORKER_SPIN` s (False: then sleep)."""
+        clock = time.perf_counter
+        until = clock() + WORKER_SPIN
+        while True:
+            idle = True
+            for m in spinning:
+                if m.q[C_SEQ] != m.done:
+                    self._serve_one(m)
+                    idle = False
+            if self.changed:
+                return True
+            if not idle:
+                until = clock() + WORKER_SPIN
+            elif clock() >= until:
+                return False
 
     def _adopt(self) -> None:
         """The next message of the host channel: a component's socket, or the end (no more components)."""
@@ -418,6 +442,7 @@ class _Host:
 
         host = self.host
         assert host is not None
+        self.changed = True
         try:
             msg = host.recv()
         except (EOFError, OSError):
@@ -440,88 +465,53 @@ class _Host:
         with contextlib.suppress(KeyError, ValueError):
             self.poller.unregister(fd)
         member.conn.close()
+        self.changed = True
 
     def _serve_one(self, member: _Worker) -> None:
-        """Answer one command of ``member``: a step in its control block (spin mode) or a message on its socket."""
+        """Answer the commands of ``member`` there are: a step in its control block (spin mode), messages on
+        its socket (wake-ups dropped)."""
         try:
             if member.spin and member.q[C_SEQ] != member.done:
                 member.done = member.q[C_SEQ]
                 if member.q[C_OP] != OP_SOCKET:
                     member.control_step()
                     return
-            msg = member.conn.recv()  # the command (announced in the block, or not in spin mode), or a wake-up
-            while msg == WAKE:
-                if not member.conn._rest:
+            while True:
+                msg = member.conn.recv()  # the command (announced in the block, or not in spin mode), or a wake-up
+                if msg != WAKE:
+                    self.changed = True
+                    if not member.handle(msg):
+                        self._drop(member)
+                        return
+                if not member.conn._rest:  # more read already (poll cannot tell): served now
                     return
-                msg = member.conn.recv()
         except (EOFError, OSError):
             member.finish()
             self._drop(member)
-            return
-        if not member.handle(msg):
-            self._drop(member)
 
-    def _ready(self) -> list[int]:
+    def _ready(self, spinning: list[_Worker]) -> list[int]:
         """Descriptors (host, components) with a command: blocks until there is one.
 
-        Components in spin mode are watched in their control blocks for :data:`WORKER_SPIN` s (the
-        sockets polled every :data:`_POLL_EVERY` looks), then this process sleeps on the sockets (each
-        block's ``W_ASLEEP`` set: the master sends :data:`WAKE`), looking at the blocks again every
-        :data:`ASLEEP_POLL` s.
+        Without a component in spin mode, a poll of the sockets. Otherwise (some components spin, or all
+        of them had no command for :data:`WORKER_SPIN` s) the process sleeps on the sockets with each
+        spinning block's ``W_ASLEEP`` set (the master then sends :data:`WAKE`), looking at the blocks
+        every :data:`ASLEEP_POLL` s.
         """
-        buffered = [fd for fd, m in self.members.items() if m.conn._rest]  # read already: poll cannot tell
         if self.host is not None and self.host._rest:
-            buffered.append(self.host.fileno())
-        if buffered:
-            return buffered
-        spinning = [m for m in self.members.values() if m.spin]
+            return [self.host.fileno()]
         if not spinning:
             return [fd for fd, _ in self.poller.poll()]
-        found = _watch(spinning, self.poller, WORKER_SPIN)
-        if found:
-            return found
         for m in spinning:
             m.q[W_ASLEEP] = 1
         try:
-            while not (found := _watch(spinning, self.poller, 0.0)):
-                found = [fd for fd, _ in self.poller.poll(ASLEEP_POLL * 1000.0)]
-            return found
+            while True:
+                found = [m.conn.fileno() for m in spinning if m.q[C_SEQ] != m.done]
+                found += [fd for fd, _ in self.poller.poll(0 if found else ASLEEP_POLL * 1000.0)]
+                if found:
+                    return list(dict.fromkeys(found))
         finally:
             for m in spinning:
                 m.q[W_ASLEEP] = 0
-
-
-_POLL_EVERY = 64
-"""Looks at the spinning components' control blocks between two polls of the sockets (~5 µs)."""
-
-
-def _watch(spinning: list[_Worker], poller: Any, spin: float) -> list[int]:
-    """Descriptors of the components whose control block holds a new command, or of the sockets with a message,
-    watched for ``spin`` s at most (0: one look)."""
-    clock = time.perf_counter
-    until = clock() + spin
-    if len(spinning) == 1:
-        m = spinning[0]
-        q, done = m.q, m.done
-        while True:
-            for _ in range(_POLL_EVERY):
-                if q[C_SEQ] != done:
-                    return [m.conn.fileno()]
-            ready = poller.poll(0)
-            if ready:
-                return [fd for fd, _ in ready]
-            if clock() >= until:
-                return []
-    while True:
-        for _ in range(_POLL_EVERY // len(spinning) + 1):
-            found = [m.conn.fileno() for m in spinning if m.q[C_SEQ] != m.done]
-            if found:
-                return found
-        ready = poller.poll(0)
-        if ready:
-            return [fd for fd, _ in ready]
-        if clock() >= until:
-            return []
 
 
 _ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")

@@ -1,0 +1,241 @@
+"""Worker groups: several isolated FMUs in one worker process (``worker = "NAME"``, ``--isolate PATTERN:WORKER``).
+
+What is read from the operating system: the process each isolated FMU runs in (its worker's pid) and,
+under a parallel master (Jacobi), the CPU mask of that process. The results of every case are compared
+bit for bit with in-process hosting (the FMI calls and their order are the same), and a fault of one
+FMU of a group with the same fault of that FMU isolated alone.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from helpers import error_lines, read_signals, run_cli
+
+from orchestration import load_scenario, parse_scenario, placement, run
+from orchestration.errors import ScenarioError
+from orchestration.isolation import isolating_factory, live_workers
+from orchestration.isolation_worker import PROBE_STEPS
+from orchestration.scenario import read_scenario_table
+
+pytestmark = pytest.mark.integration
+
+STOP = 1.0  # s of S1: 100 steps
+GROUP = {"plant": "w", "observer": "w", "controller": "w"}  # the disturbance alone, the reference in the master
+
+
+def _s1(s1_file: Path, algorithm: str, stop: float = STOP, **kwargs: Any) -> Any:
+    sc = load_scenario(s1_file, algorithm=algorithm, **kwargs)
+    sc.simulation.stop = stop
+    sc.metrics = []
+    return sc
+
+
+class _Where:
+    """A proxy of an isolated slave noting, at each get, (time, worker pid, the worker's CPU mask, apart)."""
+
+    def __init__(self, slave: Any, seen: dict[str, list]) -> None:
+        self._slave = slave
+        self._rows = seen.setdefault(slave.name, [])
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._slave, name)
+
+    def get(self) -> None:
+        self._slave.get()
+        pid = self._slave.pid
+        self._rows.append((self._slave.time, pid, frozenset(os.sched_getaffinity(pid)), self._slave.apart))
+
+
+def _grouped_run(sc: Any, isolate: set[str], workers: dict[str, str], **factory: Any) -> tuple[Any, dict]:
+    seen: dict[str, list] = {}
+    iso = isolating_factory(isolate, workers=workers, **factory)
+
+    def make(name: str, instance: Any, fmu: Path) -> Any:
+        slave = iso(name, instance, fmu)
+        return _Where(slave, seen) if name in isolate else slave
+
+    return run(sc, slave_factory=make), seen
+
+
+def _same_signals(a: Any, b: Any) -> list[str]:
+    """Signals that differ (the MPC's solve_time, its own wall-clock measurement, left out)."""
+    assert set(a.signals) == set(b.signals)
+    return [n for n in a.signals if n != "controller.solve_time" and not np.array_equal(a[n], b[n], equal_nan=True)]
+
+
+@pytest.fixture
+def private_tempdir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The folder where this process makes its temporary folders (the workers' among them), empty."""
+    d = tmp_path / "tmp"
+    d.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(d))
+    return d
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_a_worker_group_hosts_its_fmus_in_one_process_with_equal_results(s1_file: Path, algorithm: str,
+                                                                         private_tempdir: Path) -> None:
+    inproc = run(_s1(s1_file, algorithm))
+    grouped, seen = _grouped_run(_s1(s1_file, algorithm), {*GROUP, "disturbance"}, GROUP)
+    assert inproc.ok and grouped.ok, grouped.fault
+    assert grouped.steps_done == inproc.steps_done == 100
+    assert _same_signals(inproc, grouped) == [] and len(inproc.signals) > 40
+    assert abs(inproc["plant.z"][-1]) > 1e-3  # the vehicle moved: not a comparison of constants
+    pids = {name: {pid for _, pid, _, _ in rows} for name, rows in seen.items()}
+    assert set(pids) == {*GROUP, "disturbance"} and all(len(p) == 1 for p in pids.values())
+    assert pids["plant"] == pids["observer"] == pids["controller"]  # the group: one process
+    assert pids["disturbance"] != pids["plant"] and os.getpid() not in pids["plant"] | pids["disturbance"]
+    assert live_workers() == [] and list(private_tempdir.iterdir()) == []
+
+
+@pytest.fixture
+def idle_machine(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The probe's "otherwise idle" condition taken as met (the CPU times it measures are real)."""
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("needs two CPUs")
+    monkeypatch.setattr(placement, "OTHER_BUSY_MAX", float("inf"))
+
+
+def test_a_parallel_master_moves_a_group_to_another_cpu_as_a_whole(s1_file: Path, idle_machine: None) -> None:
+    """Jacobi: at the probe the group {observer, controller} (its FMUs' step times summed) goes to a CPU that is
+    not the master's and both its FMUs step there in spin mode; the plant, alone and light, stays; results are
+    those of in-process hosting, bit for bit."""
+    mask, long = os.sched_getaffinity(0), 2.0
+    workers = {"observer": "w", "controller": "w"}
+    grouped, seen = _grouped_run(_s1(s1_file, "jacobi", long), {"plant", *workers}, workers)
+    inproc = run(_s1(s1_file, "jacobi", long))
+    assert grouped.ok and _same_signals(inproc, grouped) == []
+    assert live_workers() == [] and os.sched_getaffinity(0) == mask
+    after = {n: [r for r in rows if r[0] > PROBE_STEPS * 0.01 + 0.015] for n, rows in seen.items()}
+    assert after["observer"] and all(r[3] for n in workers for r in after[n])  # both apart, to the end
+    (cpu,) = {r[2] for n in workers for r in after[n]}
+    (plant_cpu,) = {r[2] for r in after["plant"]}
+    assert len(cpu) == 1 and not cpu & plant_cpu  # the plant's worker is on the master's CPU
+    assert not any(r[3] for r in after["plant"])
+
+
+FAULTS = ["raise", "exit", "signal", "hang"]
+
+
+@pytest.fixture(scope="module")
+def fault_controller(pythonfmu_fmu: Any) -> Path:
+    return pythonfmu_fmu(Path(__file__).parent / "fault_fmus" / "fault_controller.py")
+
+
+@pytest.mark.parametrize("fault", FAULTS)
+def test_a_fault_of_one_fmu_of_a_group_is_its_fault_alone(s1_file: Path, fault_controller: Path, fault: str,
+                                                          private_tempdir: Path) -> None:
+    """The misbehaving controller in a group with the observer, or isolated alone: the same fault (class,
+    message naming the controller, step), the same results up to it; no process, no temporary folder left.
+    An exception leaves the group's process serving the observer; a crash, an exit or a hang (killed at the
+    call limit) ends it, and the observer with it, which the run reports as the controller's fault."""
+    limit = 2.0 if fault == "hang" else None
+    results = {}
+    for workers in ({}, {"controller": "w", "observer": "w"}):
+        sc = _s1(s1_file, "gauss-seidel", replace={"controller": fault_controller},
+                 set_values={"controller.fault": fault, "controller.fail_time": 0.5})
+        results[bool(workers)], _ = _grouped_run(sc, {"controller", "observer"}, workers, default_timeout=limit)
+        assert live_workers() == [] and list(private_tempdir.iterdir()) == []
+    alone, grouped = results[False], results[True]
+    assert alone.status == grouped.status == "fault"
+    assert type(alone.fault) is type(grouped.fault) and str(alone.fault) == str(grouped.fault)
+    assert str(grouped.fault).startswith("component 'controller': ") and "t=0.5 s" in str(grouped.fault)
+    assert alone.steps_done == grouped.steps_done == 50
+    assert _same_signals(alone, grouped) == []
+
+
+# ------------------------------------------------------------------ scenario files and the command line
+
+def _raw_s1(s1_file: Path) -> dict:
+    return read_scenario_table(s1_file)[0]
+
+
+def test_a_worker_key_hosts_the_component_in_its_group(s1_file: Path) -> None:
+    raw = _raw_s1(s1_file)
+    raw["components"]["controller"]["worker"] = "vehicle-1"
+    raw["components"]["observer"].update(worker="vehicle-1", isolation="process")
+    sc = parse_scenario(raw, s1_file)
+    assert (sc.components["controller"].isolation, sc.components["controller"].worker) == ("process", "vehicle-1")
+    assert sc.components["observer"].worker == "vehicle-1"
+    assert (sc.components["plant"].isolation, sc.components["plant"].worker) == ("none", None)
+
+
+@pytest.mark.parametrize(("table", "words"), [
+    ({"worker": "w", "isolation": "none"}, ["isolation = 'process'", "'none'"]),
+    ({"worker": "a/b"}, ["worker must be a name", "'a/b'"]),
+    ({"worker": 3}, ["worker must be a name", "3"]),
+    ({"worker": ""}, ["worker must be a name"]),
+])
+def test_a_bad_worker_key_is_refused_naming_the_component(s1_file: Path, table: dict, words: list[str]) -> None:
+    raw = _raw_s1(s1_file)
+    raw["components"]["controller"].update(table)
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(raw, s1_file)
+    text = str(info.value)
+    assert "controller" in text and all(w in text for w in words), text
+
+
+def test_a_fleet_gives_each_vehicle_its_own_worker_group(s1_file: Path, scenario_folder: Path) -> None:
+    raw = read_scenario_table(scenario_folder / "fleet_setpoints.toml")[0]
+    raw["fleet"]["count"] = 2
+    raw["fleet"]["start_values"] = {k: v[:2] for k, v in raw["fleet"]["start_values"].items()}
+    for name in ("plant", "controller"):
+        raw["components"][name]["worker"] = "vehicle"
+    sc = parse_scenario(raw, scenario_folder / "fleet_setpoints.toml")
+    assert {n: c.worker for n, c in sc.components.items() if c.worker} == {
+        "plant_1": "vehicle_1", "controller_1": "vehicle_1", "plant_2": "vehicle_2", "controller_2": "vehicle_2"}
+    assert sc.components["observer_1"].isolation == "none"
+
+
+def _fleet_file(scenarios: Path, folder: Path, stop: float) -> Path:
+    path = folder / "fleet2.toml"
+    path.write_text(f'extends = "{scenarios / "fleet_setpoints.toml"}"\nname = "fleet2"\n[fleet]\ncount = 2\n'
+                    'template = ["plant", "disturbance", "observer", "reference", "controller"]\n'
+                    '[fleet.start_values]\n"reference.target[1:4]" = [[1.0, 2.0, -3.0, 0.0], [-1.0, 2.0, -2.0, 0.5]]\n'
+                    '"disturbance.torque2_sine_phase" = [1.5707963267948966, 0.0]\n'
+                    f'[simulation]\nstop = {stop}\nalgorithm = "jacobi"\n')
+    return path
+
+
+def test_isolate_a_pattern_into_a_group_from_the_command_line(scenario_folder: Path, tmp_path: Path,
+                                                              tmpdir_private: Path) -> None:
+    """``--isolate '*_2:v2'``: vehicle 2 of a fleet in one worker process, vehicle 1 in the master; the CSV is
+    the in-process one byte for byte, and the manifest says where each component ran."""
+    fleet = _fleet_file(scenario_folder, tmp_path, 2.0)
+    outs = {}
+    for case, extra in (("inproc", []), ("grouped", ["--isolate", "*_2:v2"])):
+        outs[case] = tmp_path / case
+        code, _, err = run_cli(["run", str(fleet), "--no-plots", "--no-progress", "--out", str(outs[case]), *extra],
+                               tmpdir_private)
+        assert code == 0, err
+    assert (outs["inproc"] / "signals.csv").read_bytes() == (outs["grouped"] / "signals.csv").read_bytes()
+    assert read_signals(outs["grouped"] / "signals.csv")["plant_2.x"].size == 201
+    components = json.loads((outs["grouped"] / "manifest.json").read_text())["components"]
+    hosting = {n: (c["isolation"], c["worker"]) for n, c in components.items()}
+    assert {n for n, h in hosting.items() if h == ("process", "v2")} == {
+        f"{c}_2" for c in ("plant", "disturbance", "observer", "reference", "controller")}
+    assert {n for n, h in hosting.items() if h == ("none", None)} == {
+        f"{c}_1" for c in ("plant", "disturbance", "observer", "reference", "controller")}
+    assert list(tmpdir_private.iterdir()) == []
+
+
+@pytest.mark.parametrize(("item", "words"), [
+    ("nomatch*:w", ["pattern 'nomatch*' matches no component"]),
+    ("controler:w", ["unknown component 'controler'", "'controller'"]),
+    ("controller:bad/name", ["worker group must be a name", "'bad/name'"]),
+])
+def test_a_bad_isolate_option_is_one_line_before_any_fmu_loads(s1_file: Path, tmp_path: Path, tmpdir_private: Path,
+                                                               item: str, words: list[str]) -> None:
+    out = tmp_path / "out"
+    code, _, err = run_cli(["run", str(s1_file), "--no-plots", "--isolate", item, "--out", str(out)], tmpdir_private)
+    lines = error_lines(err)
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
+    assert all(w in lines[0] for w in words), lines[0]
+    assert not out.exists() and list(tmpdir_private.iterdir()) == []
