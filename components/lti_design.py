@@ -11,6 +11,10 @@ counterpart (``control.c2d``, ``control.acker``, ``control.dare``).
   ``control.acker``), for repeated poles too.
 - :func:`dare`: stabilising solution of the discrete algebraic Riccati equation and its LQR gain
   (``scipy.linalg.solve_discrete_are``, which ``control.dare`` calls when slycot is absent).
+
+The results of :func:`zoh` and :func:`dare` are kept on disk by :mod:`components.design_cache` (keyed on
+their inputs and this file), and scipy.linalg is imported only to compute one that is not there: a run whose
+designs were computed before imports no scipy.linalg (issue 13: command to first step).
 """
 
 from __future__ import annotations
@@ -18,9 +22,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from .design_cache import memoised
 from .errors import ParameterError
 
 __all__ = ["acker", "dare", "zoh"]
@@ -49,11 +53,19 @@ def zoh(A: ArrayLike, B: ArrayLike, Ts: float) -> tuple[NDArray[np.float64], NDA
     n, m = B.shape
     if A.shape != (n, n):
         raise ParameterError(f"zoh: 'A' must be ({n}, {n}) to match 'B' {B.shape}, got {A.shape}")
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A
-    M[:n, n:] = B
-    E = scipy.linalg.expm(M * Ts)
-    return E[:n, :n].copy(), E[:n, n:].copy()
+    Ts = float(Ts)
+
+    def compute() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        import scipy.linalg
+
+        M = np.zeros((n + m, n + m))
+        M[:n, :n] = A
+        M[:n, n:] = B
+        E = scipy.linalg.expm(M * Ts)
+        return E[:n, :n].copy(), E[:n, n:].copy()
+
+    Ad, Bd = memoised("zoh", __file__, (A, B, np.float64(Ts)), compute)
+    return Ad, Bd
 
 
 def acker(A: ArrayLike, b: ArrayLike, poles: ArrayLike) -> NDArray[np.float64]:
@@ -112,6 +124,13 @@ def dare(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> tuple[NDArra
     (X (n, n), G (m, n))
     """
     A, B, Q, R = (np.asarray(M, dtype=float) for M in (A, B, Q, R))
-    X = scipy.linalg.solve_discrete_are(A, B, Q, R)
-    G = np.linalg.solve(B.T @ X @ B + R, B.T @ X @ A)
+
+    def compute() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        import scipy.linalg
+
+        X = scipy.linalg.solve_discrete_are(A, B, Q, R)
+        G = np.linalg.solve(B.T @ X @ B + R, B.T @ X @ A)
+        return X, G
+
+    X, G = memoised("dare", __file__, (A, B, Q, R), compute)
     return X, G
