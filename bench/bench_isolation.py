@@ -13,6 +13,9 @@ round, then ``--repeats`` rounds interleaved (a loaded machine slows all alike);
 (min-max). Also the round trip of one isolated step + get of the Reference FMU (the cheapest)
 against the same calls in-process, µs.
 
+Also a fleet of two S1 vehicles under Jacobi, in-process against vehicle 2's five FMUs in one worker
+group (``--isolate '*_2:vehicle_2'``) stepping on the other CPU in parallel with the master's vehicle 1.
+
 Goals (issue 12): isolation at most 1.5x in-process; Jacobi with isolated FMUs faster than
 in-process Jacobi. Prints the Markdown section; ``--write`` puts it in docs/benchmarks.md as
 ``bench:speed-isolation`` (written by `make bench`).
@@ -33,7 +36,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 S1 = ROOT / "scenarios" / "s1_setpoint.toml"
 CASES: dict[str, tuple[str, str | None, str]] = {
-    # name: (algorithm, components isolated (--isolate), placement)
+    # name: (algorithm, components isolated (--isolate), placement); S1
     "gs in-process": ("gauss-seidel", None, "on"),
     "gs isolated": ("gauss-seidel", "all", "on"),
     "gs isolated, placement off": ("gauss-seidel", "all", "off"),
@@ -44,6 +47,24 @@ CASES: dict[str, tuple[str, str | None, str]] = {
     "jacobi MPC isolated, one CPU": ("jacobi", "controller", "one-cpu"),
     "jacobi MPC isolated, placement off": ("jacobi", "controller", "off"),
 }
+FLEET_CASES: dict[str, tuple[tuple[str, ...], str]] = {
+    # name: (--isolate items, placement); two S1 vehicles (fleet_file) under Jacobi
+    "fleet in-process": ((), "on"),
+    "fleet vehicle 2 in one worker group": (("*_2:vehicle_2",), "on"),
+    "fleet vehicle 2 in one worker group, one CPU": (("*_2:vehicle_2",), "one-cpu"),
+    "fleet each vehicle in a worker group": (("*_1:vehicle_1", "*_2:vehicle_2"), "on"),
+}
+
+
+def fleet_file(folder: Path) -> Path:
+    """Two vehicles of scenarios/fleet_setpoints.toml for 40 s (S1's length) under Jacobi, in ``folder``."""
+    path = folder / "fleet2_jacobi.toml"
+    path.write_text(f'extends = "{ROOT / "scenarios" / "fleet_setpoints.toml"}"\nname = "fleet2_jacobi"\n'
+                    '[fleet]\ncount = 2\ntemplate = ["plant", "disturbance", "observer", "reference", "controller"]\n'
+                    '[fleet.start_values]\n"reference.target[1:4]" = [[1.0, 2.0, -3.0, 0.0], [-1.0, 2.0, -2.0, 0.5]]\n'
+                    '"disturbance.torque2_sine_phase" = [1.5707963267948966, 0.0]\n'
+                    '[simulation]\nstop = 40.0\nalgorithm = "jacobi"\n')
+    return path
 
 
 def _command() -> list[str]:
@@ -51,10 +72,12 @@ def _command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-c", "from orchestration.cli import entry; entry()"]
 
 
-def whole_command(out: Path, algorithm: str, isolate: str | None, placement: str) -> float:
-    """Wall time of one ``uuv-cosim run S1 --no-plots`` (s), the components ``isolate`` isolated (None: none)."""
-    cmd = [*_command(), "run", str(S1), "--no-plots", "--no-progress", "--out", str(out), "--overwrite",
-           "--algorithm", algorithm, *(["--isolate", isolate] if isolate else [])]
+def whole_command(out: Path, algorithm: str, isolate: str | Sequence[str] | None, placement: str,
+                  scenario: Path = S1) -> float:
+    """Wall time of one ``uuv-cosim run SCENARIO --no-plots`` (s), ``--isolate`` each of ``isolate`` (None: none)."""
+    items = [isolate] if isinstance(isolate, str) else list(isolate or ())
+    cmd = [*_command(), "run", str(scenario), "--no-plots", "--no-progress", "--out", str(out), "--overwrite",
+           "--algorithm", algorithm, *[a for item in items for a in ("--isolate", item)]]
     env = dict(os.environ, UUV_COSIM_PLACEMENT=placement)
     start = time.perf_counter()
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
@@ -98,11 +121,17 @@ def round_trip(steps: int = 3000) -> dict[str, float]:
 
 def measure(repeats: int = 3) -> dict[str, list[float]]:
     """Whole-command wall times (s) of every case of :data:`CASES`, ``repeats`` interleaved rounds after a warm-up."""
-    samples: dict[str, list[float]] = {k: [] for k in CASES}
+    samples: dict[str, list[float]] = {k: [] for k in (*CASES, *FLEET_CASES)}
     with tempfile.TemporaryDirectory(prefix="bench-isolation-") as d:
+        fleet = fleet_file(Path(d))
         for rnd in range(repeats + 1):
             for key, case in CASES.items():
                 wall = whole_command(Path(d) / key.replace(" ", "-").replace(",", ""), *case)
+                if rnd:
+                    samples[key].append(wall)
+            for key, (isolate, placement) in FLEET_CASES.items():
+                wall = whole_command(Path(d) / key.replace(" ", "-").replace(",", ""), "jacobi", isolate, placement,
+                                     fleet)
                 if rnd:
                     samples[key].append(wall)
     return samples
@@ -117,12 +146,12 @@ def section(samples: dict[str, list[float]], rt: dict[str, float] | None, load: 
     from _report import machine
 
     med = {k: statistics.median(v) for k, v in samples.items()}
-    rows = ["| algorithm | FMUs | whole command, s | ratio to in-process |", "|---|---|---|---|"]
+    rows = ["| system, algorithm | FMUs | whole command, s | ratio to in-process |", "|---|---|---|---|"]
+    names = {"gs": "S1, Gauss-Seidel", "jacobi": "S1, Jacobi", "fleet": "two vehicles, Jacobi"}
     for key, xs in samples.items():
         alg, where = key.split(" ", 1)
         base = med[f"{alg} in-process"]
-        rows.append(f"| {'Gauss-Seidel' if alg == 'gs' else 'Jacobi'} | {where} | {_spread(xs)} | "
-                    f"{med[key] / base:.2f} |")
+        rows.append(f"| {names[alg]} | {where} | {_spread(xs)} | {med[key] / base:.2f} |")
     n = len(next(iter(samples.values())))
     lines = [
         "## Isolated FMUs (issue 12)",
@@ -136,7 +165,11 @@ def section(samples: dict[str, list[float]], rt: dict[str, float] | None, load: 
         "Jacobi the master starts the step of every isolated FMU (`step_begin`) before awaiting any (`step_end`), "
         "and after 100 steps the policy moves the MPC's worker (the only FMU of S1 with more than 30 µs of CPU "
         "time per step) to the other CPU, if the machine is otherwise idle, where it spins on its shared memory "
-        "for the next step while the master steps the others.",
+        "for the next step while the master steps the others. `two vehicles`: the fleet of "
+        "scenarios/fleet_setpoints.toml with two S1 vehicles for 40 s under Jacobi; `vehicle 2 in one worker "
+        "group`: `--isolate '*_2:vehicle_2'`, its five FMUs in one worker process, which the policy moves to the "
+        "other CPU while the master steps vehicle 1; `each vehicle in a worker group`: `--isolate '*_1:vehicle_1' "
+        "--isolate '*_2:vehicle_2'`, the master steps no FMU itself.",
         f"Machine: {machine()}; load average {load[0]} at the start, {load[1]} at the end.",
         "",
         *rows,

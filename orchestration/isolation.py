@@ -664,6 +664,24 @@ class IsolatedSlave:
 
     def step_begin(self, t: float, h: float) -> None:
         """Send the step (set, ``doStep``, get) and return at once: a master steps several workers in parallel."""
+        if self._spin == 2 and self._pending is None and self._deferred is None and self._dead is None \
+                and not self._closed:  # the usual step in spin mode, inline (as _begin and _command do it)
+            q, d = self._q, self._d
+            q[C_DIRTY] = self._dirty
+            d[C_T] = t
+            d[C_H] = h
+            q[C_OP] = OP_STEP
+            self._seq = seq = self._seq + 1
+            q[C_SEQ] = seq  # after the fields (x86: stores are seen in order)
+            if q[W_ASLEEP]:
+                try:
+                    self._conn.send(WAKE)
+                except OSError as exc:
+                    raise self._died(self._step_call, t) from exc
+            self.time = t
+            self._dirty = False
+            self._pending = (self._step_call, t)
+            return
         _GROUP.parallel = True
         self._begin(t, h)
 
