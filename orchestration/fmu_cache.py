@@ -20,6 +20,12 @@ Only FMUs whose ``generationTool`` starts with ``PythonFMU`` are cached: they re
 resources and never write them. Any other FMU (a C FMU may keep state in its folder, and costs
 little to extract) keeps fmpy's temporary folder.
 
+The parsed model description of any FMU is kept there too (:func:`model_description`): fmpy's parsing of
+the XML costs 3-4 ms per FMU (~17 ms for S1's five), loading its pickled copy ~0.5 ms. It is stored as
+``CACHE/<sha256 of the FMU file>/model-description-<key>.pickle`` (key: fmpy's and Python's versions), so
+a changed FMU (another SHA-256) or another fmpy never gets a stale description; it is written through a
+temporary file and a rename, and read back only when it unpickles to a model description.
+
 The cache is ``$UUV_COSIM_FMU_CACHE``, else ``$XDG_CACHE_HOME/uuv-cosim/fmus``, else
 ``~/.cache/uuv-cosim/fmus``; ``UUV_COSIM_FMU_CACHE=off`` (or a folder that cannot be written)
 turns it off.
@@ -29,13 +35,17 @@ from __future__ import annotations
 
 import contextlib
 import os
+import pickle
 import shutil
+import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-__all__ = ["CACHE_ENV", "MARKER", "MAX_AGE_DAYS", "cache_root", "extract", "release"]
+__all__ = ["CACHE_ENV", "MARKER", "MAX_AGE_DAYS", "cache_root", "extract", "model_description", "release"]
 
 CACHE_ENV = "UUV_COSIM_FMU_CACHE"
 MARKER = ".uuv-cosim-extracted"
@@ -72,7 +82,10 @@ def _prune(root: Path, keep: Path) -> None:
         for entry in root.glob("*/.tmp-*"):
             with contextlib.suppress(OSError):
                 if now - entry.stat().st_mtime > _TMP_MAX_AGE_S:
-                    shutil.rmtree(entry, ignore_errors=True)
+                    if entry.is_dir():
+                        shutil.rmtree(entry, ignore_errors=True)
+                    else:   # a model description's
+                        entry.unlink()
 
 
 def _populate(fmu: Path, entry: Path, slot_dir: Path) -> None:
@@ -144,3 +157,58 @@ def release(unzipdir: str | Path) -> None:
             _in_use.get(held[0], set()).discard(held[1])
             return
     shutil.rmtree(key, ignore_errors=True)
+
+
+def _description_file(root: Path, fmu: Path) -> Path:
+    """Where the pickled model description of ``fmu`` is kept (keyed by its content, fmpy and Python)."""
+    import fmpy
+
+    from .observers import file_sha256
+
+    version = f"fmpy{fmpy.__version__}-py{sys.version_info[0]}.{sys.version_info[1]}".replace(os.sep, "_")
+    return root / file_sha256(fmu)[:32] / f"model-description-{version}.pickle"
+
+
+def model_description(fmu: str | Path, read: Callable[[str], Any]) -> Any:
+    """``read(fmu)`` (fmpy's model description of the FMU file), or its copy kept from an earlier run.
+
+    The copy is written when the cache is on and writable; a copy that cannot be read, or that is not
+    an ``fmpy.model_description.ModelDescription``, is replaced by a new ``read``. Errors of ``read``
+    propagate unchanged.
+    """
+    from fmpy.model_description import ModelDescription
+
+    fmu = Path(fmu)
+    root = cache_root()
+    try:
+        path = _description_file(root, fmu) if root is not None else None
+    except OSError:
+        path = None
+    if path is not None:
+        with contextlib.suppress(Exception):   # missing, truncated, foreign: read the FMU again
+            with open(path, "rb") as f:
+                md = pickle.load(f)
+            if isinstance(md, ModelDescription):
+                return md
+    md = read(str(fmu))
+    if path is not None:
+        _store(path, md)
+    return md
+
+
+def _store(path: Path, md: Any) -> None:
+    """Pickle ``md`` to ``path`` through a temporary file and a rename (best effort)."""
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".pickle", dir=path.parent)
+        with os.fdopen(fd, "wb") as f:
+            pickle.dump(md, f, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+        tmp = None
+    except (OSError, pickle.PicklingError, TypeError, AttributeError):
+        return
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
