@@ -279,6 +279,28 @@ class QpData:
     u: Vec
 
 
+def _diagonal(rows: list, cols: list, vals: list, row0: int, values: Vec, col: int | None = None) -> None:
+    """Append the non-zeros of diag(values) placed at (row0, col) (col = row0 by default)."""
+    k = np.flatnonzero(values)
+    rows.append(row0 + k)
+    cols.append((row0 if col is None else col) + k)
+    vals.append(values[k])
+
+
+def _block(rows: list, cols: list, vals: list, row0: int, col0: int, block: Vec, dense: bool = False) -> None:
+    """Append the non-zeros of the dense ``block`` placed at (row0, col0) (``dense``: every entry, zeros as +0)."""
+    r, c = np.nonzero(np.ones_like(block) if dense else block)
+    rows.append(row0 + r)
+    cols.append(col0 + c)
+    vals.append(np.where(block[r, c] != 0.0, block[r, c], 0.0))
+
+
+def _csc(rows: list, cols: list, vals: list, shape: tuple[int, int]) -> sp.csc_matrix:
+    """The CSC matrix of the appended triplets (no position twice), indices sorted."""
+    r, c, v = (np.concatenate(x) for x in (rows, cols, vals))
+    return sp.csc_matrix((v.astype(float), (r, c)), shape=shape)
+
+
 class _Template:
     """P and A of one sparsity pattern, with where Ad, Bu S and the terminal cost sit in their data arrays."""
 
@@ -374,32 +396,46 @@ class _Structure:
         return tpl.fill(self.Ad, BuS, self.P_term)
 
     def _matrices(self, s: MpcSettings) -> tuple[sp.csc_matrix, sp.csc_matrix]:
-        """P (cost, full symmetric) and A (constraint rows of the module docstring), scipy CSC."""
-        N, nx, S = self.N, 12, self.S
+        """P (cost, full symmetric) and A (constraint rows of the module docstring), scipy CSC.
+
+        Built from (row, column, value) triplets of their blocks' non-zeros, then one conversion each
+        (~0.5 ms; composing them with kron, block_diag and stacks took ~6 ms of the MPC's set-up, issue 13).
+        """
+        N, nx, nxv, nuv, ns = self.N, 12, self.nxv, self.nuv, self.ns
         # cost: blockdiag(Q ... Q, P, R ... R, ρ2 I)
-        blocks = [sp.kron(sp.eye(N), sp.diags(s.Q)), sp.csc_matrix(self.P_term), sp.kron(sp.eye(N), sp.diags(self.Rs))]
-        if self.ns:
-            blocks.append(s.slack_quadratic * sp.eye(self.ns))
-        P = sp.block_diag(blocks, format="csc")
+        Pr, Pc, Pv = [], [], []
+        _diagonal(Pr, Pc, Pv, 0, np.tile(np.asarray(s.Q, dtype=float), N))
+        _block(Pr, Pc, Pv, nx * N, nx * N, self.P_term)
+        _diagonal(Pr, Pc, Pv, nxv, np.tile(np.asarray(self.Rs, dtype=float), N))
+        if ns:
+            _diagonal(Pr, Pc, Pv, nxv + nuv, np.full(ns, float(s.slack_quadratic)))
+        P = _csc(Pr, Pc, Pv, (self.n, self.n))
 
         # dynamics: -x_0 = -xhat;  Ad x_k + (Bu S) w_k - x_{k+1} = -c
-        Ax = sp.kron(sp.eye(N + 1), -sp.eye(nx)) + sp.kron(sp.eye(N + 1, k=-1), sp.csc_matrix(self.Ad))
-        Bx = sp.kron(sp.vstack([sp.csc_matrix((1, N)), sp.eye(N)]), sp.csc_matrix(self.Bu * S))
-        rows = [sp.hstack([Ax, Bx, sp.csc_matrix((nx * (N + 1), self.ns))])]
+        Ar, Ac, Av = [], [], []
+        BuS = self.Bu * self.S
+        # the input blocks as scipy's kron made them: a block at least half full kept whole (explicit zeros: the
+        # same sparsity, hence the same OSQP factorisation and templates as before)
+        dense_bu = 2 * np.count_nonzero(BuS) >= BuS.size
+        for k in range(N + 1):
+            if k:
+                _block(Ar, Ac, Av, nx * k, nx * (k - 1), self.Ad)
+            _diagonal(Ar, Ac, Av, nx * k, np.full(nx, -1.0))
+            if k:
+                _block(Ar, Ac, Av, nx * k, nxv + 4 * (k - 1), BuS, dense=dense_bu)
         # input boxes
-        rows.append(
-            sp.hstack([sp.csc_matrix((self.nuv, self.nxv)), sp.eye(self.nuv), sp.csc_matrix((self.nuv, self.ns))])
-        )
-        if self.ns:
+        i0 = self.n_eq
+        _diagonal(Ar, Ac, Av, i0, np.ones(nuv), col=nxv)
+        if ns:
             # selector of (phi_k, theta_k), k = 1..N, out of x_0..x_N
-            sel = sp.kron(sp.hstack([sp.csc_matrix((N, 1)), sp.eye(N)]),
-                          sp.csc_matrix(([1.0, 1.0], ([0, 1], [3, 4])), shape=(2, nx)))
-            zeros_u = sp.csc_matrix((self.ns, self.nuv))
-            eye_s = sp.eye(self.ns)
-            rows.append(sp.hstack([sel, zeros_u, -eye_s]))          # angle - s <= limit
-            rows.append(sp.hstack([sel, zeros_u, eye_s]))           # angle + s >= -limit
-            rows.append(sp.hstack([sp.csc_matrix((self.ns, self.nxv)), zeros_u, eye_s]))   # s >= 0
-        return P, sp.vstack(rows, format="csc")
+            sel = (nx * (np.arange(ns) // 2 + 1) + 3 + np.arange(ns) % 2).astype(np.int64)
+            i1 = i0 + nuv
+            for row0, sign in ((i1, -1.0), (i1 + ns, 1.0)):   # angle - s <= limit; angle + s >= -limit
+                Ar.append(row0 + np.arange(ns)), Ac.append(sel), Av.append(np.ones(ns))
+                _diagonal(Ar, Ac, Av, row0, np.full(ns, sign), col=nxv + nuv)
+            _diagonal(Ar, Ac, Av, i1 + 2 * ns, np.ones(ns), col=nxv + nuv)      # s >= 0
+        m = i0 + nuv + 3 * ns
+        return P, _csc(Ar, Ac, Av, (m, self.n))
 
     def _vectors(self, params: VehicleParams, s: MpcSettings) -> tuple[Vec, Vec, Vec]:
         """q, l, u at set-up (bounds of the boxes, tilt rows and slacks; ±OSQP_INFTY where absent)."""
