@@ -187,12 +187,19 @@ def _fault_args(s1_file: Path, fault_controller: Path, fault: str, out: Path) ->
             "--set", f'controller.fault="{fault}"', "--out", str(out), "--no-progress"]
 
 
+ALONE_OR_IN_A_GROUP = [pytest.param(["--isolate", "controller"], id="alone"),
+                       pytest.param(["--isolate", "controller:w", "--isolate", "observer:w"], id="group")]
+
+
+@pytest.mark.parametrize("isolate", ALONE_OR_IN_A_GROUP)
 @pytest.mark.parametrize("fault", ["exit", "signal", "hang"])
 def test_cli_isolated_process_faults_end_with_a_message_partial_results_and_nothing_left(
-        s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path, fault: str) -> None:
+        s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path, fault: str,
+        isolate: list[str]) -> None:
+    """The controller isolated alone, or in a worker group with the observer (whose process it takes down)."""
     out = tmp_path / "out"
-    status, _, err = run_cli([*_fault_args(s1_file, fault_controller, fault, out), "--isolate", "controller",
-                              "--timeout", "2"], tmpdir_private)
+    status, _, err = run_cli([*_fault_args(s1_file, fault_controller, fault, out), *isolate, "--timeout", "2"],
+                             tmpdir_private)
     assert status == 1, err
     assert error_lines(err) == [f"error: component 'controller': {PROCESS[fault]}"], err
     assert "Traceback" not in err
@@ -241,15 +248,17 @@ def test_cli_in_process_hang_is_named_and_the_warning_tells_to_isolate(
     assert "cannot be stopped" in warning and "--isolate controller" in warning
 
 
+@pytest.mark.parametrize("isolate", [pytest.param(["--isolate", "plant"], id="alone"),
+                                     pytest.param(["--isolate", "plant:w", "--isolate", "observer:w"], id="group")])
 def test_cli_sigterm_writes_partial_results_and_leaves_nothing(s1_file: Path, tmp_path: Path,
-                                                               tmpdir_private: Path) -> None:
+                                                               tmpdir_private: Path, isolate: list[str]) -> None:
     import signal
     import time
 
     out = tmp_path / "out"
     # paced at 5x real time, S1's 40 s take 8 s of wall clock: the signal lands while the run goes on
-    proc = start_cli(["run", str(s1_file), "--out", str(out), "--no-progress", "--isolate", "plant",
-                      "--real-time", "5"], tmpdir_private)
+    proc = start_cli(["run", str(s1_file), "--out", str(out), "--no-progress", *isolate, "--real-time", "5"],
+                     tmpdir_private)
     # wait for the run loop: the isolated plant's worker up, the manifest saying 'running', rows streamed to disk
     signals, manifest_file = out / "signals.csv", out / "manifest.json"
     deadline = time.monotonic() + 120
