@@ -37,7 +37,7 @@ from .errors import ScenarioError, SimulationFault, SimulationInterrupted
 from .isolation import factory_for_system
 from .manipulators import EventSchedule
 from .metrics import compute_metric, evaluate
-from .observers import Recorder, build_manifest, make_recorder, write_json
+from .observers import Recorder, build_manifest, make_recorder, prefetch_platform, write_json
 from .scenario import Scenario
 from .slave import FMUSlave, Slave
 from .system import Instance, System, build_system
@@ -226,6 +226,8 @@ class Execution:
         self._announced = False
         if out is None:  # every row is kept in memory: refuse a run that cannot fit, before loading anything
             check_memory(system.n_steps, len(system.recorded), file=system.scenario.file)
+        elif all(spec.isolation == "none" for spec in system.scenario.components.values()):
+            prefetch_platform()  # the manifest's, while the FMUs load (no worker process is forked in this run)
         for name, inst in system.instances.items():
             try:
                 self.slaves[name] = self.factory(name, inst, system.scenario.components[name].fmu)

@@ -27,6 +27,7 @@ import os
 import platform
 import re
 import sys
+import threading
 from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
@@ -37,7 +38,8 @@ import numpy as np
 from .results_io import header_line
 from .system import Ref, System
 
-__all__ = ["Recorder", "StreamingRecorder", "build_manifest", "file_sha256", "make_recorder", "write_json"]
+__all__ = ["Recorder", "StreamingRecorder", "build_manifest", "file_sha256", "make_recorder", "prefetch_platform",
+           "write_json"]
 
 
 class Recorder:
@@ -349,6 +351,30 @@ def _importlib_version(pkg: str) -> str | None:
         return None
 
 
+_PLATFORM_THREAD: threading.Thread | None = None
+
+
+def prefetch_platform() -> None:
+    """Start :func:`platform.platform` in a thread of its own (once per process) for the manifest.
+
+    On Linux it runs ``uname -p`` in a subprocess (3-6 ms, mostly waiting), which then overlaps the
+    loading of the FMUs instead of delaying the manifest written before the first step (issue 13).
+    Call it only where no process is forked while it runs: a fork copies no other thread, and a child
+    could inherit a lock that thread holds.
+    """
+    global _PLATFORM_THREAD
+    if _PLATFORM_THREAD is None:
+        _PLATFORM_THREAD = threading.Thread(target=platform.platform, name="uuv-cosim-platform", daemon=True)
+        _PLATFORM_THREAD.start()
+
+
+def _platform() -> str:
+    """``platform.platform()``, once the thread of :func:`prefetch_platform` (if any) has computed it."""
+    if _PLATFORM_THREAD is not None:
+        _PLATFORM_THREAD.join()
+    return platform.platform()
+
+
 def _jsonable(x: Any) -> Any:
     if isinstance(x, dict):
         return {str(k): _jsonable(v) for k, v in x.items()}
@@ -404,7 +430,7 @@ def build_manifest(system: System, *, algorithm: str, step: float, status: str, 
         "wall_time_s": wall_time,
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
         "python": sys.version,
-        "platform": platform.platform(),
+        "platform": _platform(),
         "packages": {p: _version(p) for p in ("uuv-cosim", "fmpy", "numpy", "pythonfmu", "scipy", "matplotlib")},
         "files": list(files),
     }
