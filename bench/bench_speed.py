@@ -6,7 +6,9 @@ Everything in one sitting, each measurement taken R times round robin over the p
 medians reported (min-max in brackets where it helps). Commands run as a user runs them: a fresh
 process each (``python -m orchestration.cli`` through ``bench/_first_step.py``, which only adds the
 time of the first step), with Python's default bytecode cache (``PYTHONDONTWRITEBYTECODE`` removed)
-and after one warm-up command (FMU cache filled, as after the first run of any installation).
+and after one warm-up command (as after the first run of any installation: the FMU cache filled with the
+extracted FMUs, and the design cache of components/design_cache.py with the observer's and the MPC's ZOH and
+DARE results; ``UUV_COSIM_DESIGN_CACHE=off`` in the environment measures a run that computes them).
 
 Sections of docs/benchmarks.md written here:
 
@@ -356,7 +358,8 @@ def speed_section(cli: dict, tools: dict, inproc: dict, write: dict, sweep: tupl
         "## Speed (issue 13)",
         "",
         "`bench/bench_speed.py`, one sitting: each command run as a user runs it (a fresh process, Python's "
-        "bytecode cache on, after one warm-up command), the paths compared taken round robin, medians of "
+        "bytecode cache on, after one warm-up command: FMU and design caches filled), the paths compared taken "
+        "round robin, medians of "
         f"{repeats}. The libcosim and ecos rows run the same system exported to SSP under Jacobi (their "
         "algorithm), and our command runs it under Jacobi too, every recorded signal written as CSV by all three.",
         f"Machine: {machine()}; load average {load} at the start (the machine is shared: a load above the "
