@@ -476,18 +476,28 @@ class _Host:
                 if member.q[C_OP] != OP_SOCKET:
                     member.control_step()
                     return
-            while True:
-                msg = member.conn.recv()  # the command (announced in the block, or not in spin mode), or a wake-up
-                if msg != WAKE:
-                    self.changed = True
-                    if not member.handle(msg):
-                        self._drop(member)
-                        return
+                msg = member.conn.recv()  # the command announced in the block follows on the socket
+                while msg == WAKE:  # after the wake-ups sent before it
+                    msg = member.conn.recv()
+                self._handle(member, msg)
+                return
+            while True:  # a message on the socket: a command (not in spin mode) or a wake-up
+                msg = member.conn.recv()
+                if msg != WAKE and not self._handle(member, msg):
+                    return
                 if not member.conn._rest:  # more read already (poll cannot tell): served now
                     return
         except (EOFError, OSError):
             member.finish()
             self._drop(member)
+
+    def _handle(self, member: _Worker, msg: bytes) -> bool:
+        """``member`` answers the command ``msg``; False when it is closed (dropped then)."""
+        self.changed = True
+        if member.handle(msg):
+            return True
+        self._drop(member)
+        return False
 
     def _ready(self, spinning: list[_Worker]) -> list[int]:
         """Descriptors (host, components) with a command: blocks until there is one.
