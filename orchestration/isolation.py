@@ -19,6 +19,12 @@ loading, instantiation/initialisation and its exit are awaited with the next cal
 workers of a run load and instantiate their FMUs in parallel (a fault there is raised by that
 next call, named as the call that failed).
 
+Worker groups (``worker = "NAME"``, ``--isolate PATTERN:NAME``): the FMUs of one group share a
+worker process (:class:`_WorkerProcess`, started by the first of them; each FMU keeps its own
+socket and shared buffer), where they step one after the other; the placement policy moves such a
+process as a whole. A partition of a system (a fleet's vehicle 2 in one group, vehicle 1 in the
+master) is what lets a parallel master use a second CPU.
+
 Worker start: forked from the master (a few ms: the master's interpreter, modules and numpy are
 already there; the child keeps only its socket, runs in a session of its own, never runs the
 master's cleanups or finalizers and ends with ``os._exit``). A new interpreter (~0.15 s) is started

@@ -1,9 +1,11 @@
 """Worker process of an isolated FMU: :func:`forked_main` (forked from the master) or :func:`main` (a new interpreter).
 
 Started by :class:`orchestration.isolation.IsolatedSlave`, never by hand, with its end of a Unix
-socket pair (for :func:`main`: its descriptor ``FD`` on the command line). Messages are framed by
-:class:`Channel` (a 4-byte length, then the bytes). The worker hosts one FMU with
-:class:`orchestration.slave.FMUSlave` and serves the parent's commands, one reply per command:
+socket pair, the host channel (for :func:`main`: its descriptor ``FD`` on the command line), on
+which the master sends the socket of each FMU the process is to host (:data:`ADOPT`; one FMU, or
+the FMUs of a worker group: :class:`_Host`). Messages are framed by :class:`Channel` (a 4-byte
+length, then the bytes). Each FMU is hosted with :class:`orchestration.slave.FMUSlave`
+(:class:`_Worker`), which serves the parent's commands on its own socket, one reply per command:
 
 - pickled tuples ``(name, *args)`` for the slow calls: ``load``, ``bind`` (the file descriptor
   of the shared value buffer comes with it, ``SCM_RIGHTS``), ``initialize``,
