@@ -279,26 +279,33 @@ class QpData:
     u: Vec
 
 
-def _diagonal(rows: list, cols: list, vals: list, row0: int, values: Vec, col: int | None = None) -> None:
-    """Append the non-zeros of diag(values) placed at (row0, col) (col = row0 by default)."""
-    k = np.flatnonzero(values)
-    rows.append(row0 + k)
-    cols.append((row0 if col is None else col) + k)
-    vals.append(values[k])
+class _Triplets:
+    """(row, column, value) triplets of a sparse matrix's non-zeros, appended block by block."""
 
+    def __init__(self) -> None:
+        self.rows: list[NDArray[np.int64]] = []
+        self.cols: list[NDArray[np.int64]] = []
+        self.vals: list[Vec] = []
 
-def _block(rows: list, cols: list, vals: list, row0: int, col0: int, block: Vec, dense: bool = False) -> None:
-    """Append the non-zeros of the dense ``block`` placed at (row0, col0) (``dense``: every entry, zeros as +0)."""
-    r, c = np.nonzero(np.ones_like(block) if dense else block)
-    rows.append(row0 + r)
-    cols.append(col0 + c)
-    vals.append(np.where(block[r, c] != 0.0, block[r, c], 0.0))
+    def add(self, rows: NDArray[np.int64], cols: NDArray[np.int64], vals: Vec) -> None:
+        self.rows.append(np.asarray(rows, dtype=np.int64))
+        self.cols.append(np.asarray(cols, dtype=np.int64))
+        self.vals.append(np.asarray(vals, dtype=float))
 
+    def diagonal(self, row0: int, values: Vec, col: int | None = None) -> None:
+        """The non-zeros of diag(values) placed at (row0, col) (col = row0 by default)."""
+        k = np.flatnonzero(values)
+        self.add(row0 + k, (row0 if col is None else col) + k, values[k])
 
-def _csc(rows: list, cols: list, vals: list, shape: tuple[int, int]) -> sp.csc_matrix:
-    """The CSC matrix of the appended triplets (no position twice), indices sorted."""
-    r, c, v = (np.concatenate(x) for x in (rows, cols, vals))
-    return sp.csc_matrix((v.astype(float), (r, c)), shape=shape)
+    def block(self, row0: int, col0: int, block: Vec, dense: bool = False) -> None:
+        """The non-zeros of the dense ``block`` placed at (row0, col0) (``dense``: every entry, zeros as +0)."""
+        r, c = np.nonzero(np.ones_like(block) if dense else block)
+        self.add(row0 + r, col0 + c, np.where(block[r, c] != 0.0, block[r, c], 0.0))
+
+    def csc(self, shape: tuple[int, int]) -> sp.csc_matrix:
+        """The CSC matrix of the triplets (no position twice), indices sorted."""
+        r, c, v = (np.concatenate(x) for x in (self.rows, self.cols, self.vals))
+        return sp.csc_matrix((v, (r, c)), shape=shape)
 
 
 class _Template:
@@ -403,39 +410,37 @@ class _Structure:
         """
         N, nx, nxv, nuv, ns = self.N, 12, self.nxv, self.nuv, self.ns
         # cost: blockdiag(Q ... Q, P, R ... R, ρ2 I)
-        Pr, Pc, Pv = [], [], []
-        _diagonal(Pr, Pc, Pv, 0, np.tile(np.asarray(s.Q, dtype=float), N))
-        _block(Pr, Pc, Pv, nx * N, nx * N, self.P_term)
-        _diagonal(Pr, Pc, Pv, nxv, np.tile(np.asarray(self.Rs, dtype=float), N))
+        P = _Triplets()
+        P.diagonal(0, np.tile(np.asarray(s.Q, dtype=float), N))
+        P.block(nx * N, nx * N, self.P_term)
+        P.diagonal(nxv, np.tile(np.asarray(self.Rs, dtype=float), N))
         if ns:
-            _diagonal(Pr, Pc, Pv, nxv + nuv, np.full(ns, float(s.slack_quadratic)))
-        P = _csc(Pr, Pc, Pv, (self.n, self.n))
+            P.diagonal(nxv + nuv, np.full(ns, float(s.slack_quadratic)))
 
         # dynamics: -x_0 = -xhat;  Ad x_k + (Bu S) w_k - x_{k+1} = -c
-        Ar, Ac, Av = [], [], []
+        A = _Triplets()
         BuS = self.Bu * self.S
         # the input blocks as scipy's kron made them: a block at least half full kept whole (explicit zeros: the
         # same sparsity, hence the same OSQP factorisation and templates as before)
-        dense_bu = 2 * np.count_nonzero(BuS) >= BuS.size
+        dense_bu = bool(2 * np.count_nonzero(BuS) >= BuS.size)
         for k in range(N + 1):
             if k:
-                _block(Ar, Ac, Av, nx * k, nx * (k - 1), self.Ad)
-            _diagonal(Ar, Ac, Av, nx * k, np.full(nx, -1.0))
+                A.block(nx * k, nx * (k - 1), self.Ad)
+            A.diagonal(nx * k, np.full(nx, -1.0))
             if k:
-                _block(Ar, Ac, Av, nx * k, nxv + 4 * (k - 1), BuS, dense=dense_bu)
+                A.block(nx * k, nxv + 4 * (k - 1), BuS, dense=dense_bu)
         # input boxes
         i0 = self.n_eq
-        _diagonal(Ar, Ac, Av, i0, np.ones(nuv), col=nxv)
+        A.diagonal(i0, np.ones(nuv), col=nxv)
         if ns:
             # selector of (phi_k, theta_k), k = 1..N, out of x_0..x_N
-            sel = (nx * (np.arange(ns) // 2 + 1) + 3 + np.arange(ns) % 2).astype(np.int64)
+            sel = nx * (np.arange(ns) // 2 + 1) + 3 + np.arange(ns) % 2
             i1 = i0 + nuv
             for row0, sign in ((i1, -1.0), (i1 + ns, 1.0)):   # angle - s <= limit; angle + s >= -limit
-                Ar.append(row0 + np.arange(ns)), Ac.append(sel), Av.append(np.ones(ns))
-                _diagonal(Ar, Ac, Av, row0, np.full(ns, sign), col=nxv + nuv)
-            _diagonal(Ar, Ac, Av, i1 + 2 * ns, np.ones(ns), col=nxv + nuv)      # s >= 0
-        m = i0 + nuv + 3 * ns
-        return P, _csc(Ar, Ac, Av, (m, self.n))
+                A.add(row0 + np.arange(ns), sel, np.ones(ns))
+                A.diagonal(row0, np.full(ns, sign), col=nxv + nuv)
+            A.diagonal(i1 + 2 * ns, np.ones(ns), col=nxv + nuv)      # s >= 0
+        return P.csc((self.n, self.n)), A.csc((i0 + nuv + 3 * ns, self.n))
 
     def _vectors(self, params: VehicleParams, s: MpcSettings) -> tuple[Vec, Vec, Vec]:
         """q, l, u at set-up (bounds of the boxes, tilt rows and slacks; ±OSQP_INFTY where absent)."""
