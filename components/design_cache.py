@@ -15,7 +15,7 @@ every input's dtype, shape, memory layout and bytes. Any change of these is anot
 Entries are written to a temporary file in the cache folder and renamed into place, so concurrent runs
 never read half an entry (two writers of one key write the same bytes; the last rename wins); an entry
 that cannot be read (truncated by a full disk, foreign) is recomputed and rewritten. Entries unused for
-:data:`MAX_AGE_DAYS` are removed when a new one is written. A folder that cannot be written turns the
+:data:`MAX_AGE_DAYS` are removed when a process writes its first new one. A folder that cannot be written turns the
 cache into a plain computation.
 
 The folder is ``$UUV_COSIM_DESIGN_CACHE``, else ``$XDG_CACHE_HOME/uuv-cosim/design``, else
@@ -72,6 +72,7 @@ def _file_stamp(source: str) -> bytes:
 
 
 _STAMPS: dict[tuple[str, int, int], bytes] = {}
+_PRUNED: set[Path] = set()
 
 
 @functools.cache
@@ -139,7 +140,11 @@ def _write(root: Path, path: Path, key: str, arrays: Arrays) -> None:
 
 
 def _prune(root: Path, keep: Path) -> None:
-    """Remove entries unused for MAX_AGE_DAYS and temporary files of killed writers (best effort)."""
+    """Remove entries unused for MAX_AGE_DAYS and temporary files of killed writers (best effort; once per
+    process and folder: a sweep that designs at every run does not list the folder at every entry)."""
+    if root in _PRUNED:
+        return
+    _PRUNED.add(root)
     now = time.time()
     with contextlib.suppress(OSError), os.scandir(root) as it:
         for e in it:

@@ -177,7 +177,7 @@ def test_concurrent_writers_of_one_key(cache, monkeypatch):
     assert not list(cache.glob(".tmp-*"))
 
 
-def test_old_entries_and_abandoned_temporary_files_are_pruned(cache):
+def test_old_entries_and_abandoned_temporary_files_are_pruned(cache, monkeypatch):
     Ae, Be = _model()
     zoh(Ae, Be, 0.05)
     (old,) = cache.glob("*.npy")
@@ -188,9 +188,12 @@ def test_old_entries_and_abandoned_temporary_files_are_pruned(cache):
     os.utime(abandoned, (time.time() - 7200, time.time() - 7200))
     fresh_tmp = cache / ".tmp-writing.npy"   # a writer at work: left alone
     fresh_tmp.write_bytes(b"half")
-    zoh(Ae, Be, 0.02)                        # a new entry: the folder is pruned
+    zoh(Ae, Be, 0.02)                        # this process pruned the folder at its first entry: not again
+    assert old.exists() and abandoned.exists()
+    monkeypatch.setattr(design_cache, "_PRUNED", set())    # as a new process
+    zoh(Ae, Be, 0.03)                        # its first new entry: the folder is pruned
     assert not old.exists() and not abandoned.exists() and fresh_tmp.exists()
-    assert len(list(cache.glob("[!.]*.npy"))) == 1
+    assert len(list(cache.glob("[!.]*.npy"))) == 2
 
 
 def test_a_warm_cache_imports_no_scipy_linalg(cache):
