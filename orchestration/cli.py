@@ -105,9 +105,11 @@ def _add_run(sub: Any) -> None:
     r.add_argument("--out", type=Path, help="output folder (default results/<scenario>[_<variant>])")
     r.add_argument("--overwrite", action="store_true",
                    help="replace an earlier run's results in --out (only the files the project wrote)")
-    r.add_argument("--isolate", action="append", default=[], metavar="NAME[:WORKER]",
+    r.add_argument("--isolate", action="append", default=[], metavar="NAME[:WORKER]|auto",
                    help="host the component's FMU in a worker process of its own, or in worker group WORKER's "
-                        "(shared by the components given it); NAME may be a pattern ('*_2', 'all') (repeatable)")
+                        "(shared by the components given it); NAME may be a pattern ('*_2', 'all') (repeatable); "
+                        "'auto' (Jacobi): the system's independent parts, e.g. a fleet's vehicles, spread over "
+                        "worker groups, one per CPU")
     r.add_argument("--timeout", type=float, metavar="S",
                    help="time limit of each FMI call, s: an isolated FMU over it is killed (a fault); "
                         "in-process, a warning says to isolate it")
@@ -200,7 +202,14 @@ def _isolate(sc: Scenario, names: Sequence[str], timeout: float | None) -> None:
             raise ScenarioError(f"--timeout must be a positive number of seconds, got {timeout}", variable="--timeout")
         sc.simulation.call_timeout = timeout
     for item in names:
-        for target, worker in isolation.isolate_option(item, sc.components, sc.file):
+        if item == "auto":
+            groups, why = isolation.automatic_groups(sc)
+            if why is not None:
+                print(f"warning: {why}", file=sys.stderr)
+            pairs: Sequence[tuple[str, str | None]] = list(groups.items())
+        else:
+            pairs = isolation.isolate_option(item, sc.components, sc.file)
+        for target, worker in pairs:
             sc.components[target].isolation = "process"
             sc.components[target].worker = worker
 

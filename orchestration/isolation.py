@@ -120,12 +120,14 @@ from .signals import signal_name
 from .system import FMUInterface, StartValue, Variable
 
 __all__ = [
+    "AUTO_GROUP",
     "ISOLATION_MODES",
     "PLACEMENT_VARIABLE",
     "WORKER_START_VARIABLE",
     "InProcessWatchdog",
     "IsolatedProcessError",
     "IsolatedSlave",
+    "automatic_groups",
     "check_environment",
     "factory_for_system",
     "isolate_option",
@@ -970,6 +972,44 @@ def isolate_option(item: str, components: Collection[str], file: str | None = No
         raise ScenarioError(f"--isolate: unknown component '{name}'", file=file, component=name,
                             suggestions=suggest(name, [*components, "all"]))
     return [(t, worker) for t in targets]
+
+
+AUTO_GROUP = "auto"
+"""Name stem of the worker groups of ``--isolate auto`` (``auto_1``, ``auto_2``, ...)."""
+
+
+def automatic_groups(sc: Any, cpus: int | None = None) -> tuple[dict[str, str], str | None]:
+    """``--isolate auto``: the worker group of each component to isolate, or why none is (one line).
+
+    Under Jacobi the system's independent parts (:func:`~orchestration.placement.independent_parts`:
+    the components that exchange no value, e.g. a fleet's vehicles) are spread over as many bins as the
+    master may use CPUs (``cpus``, default its affinity mask; :func:`~orchestration.placement.partition`):
+    the smallest bin (the first of equals) stays in the master's process, which also routes and records
+    every value; each other one is the worker group ``auto_K``, which
+    the placement policy moves to a CPU of its own. Nothing is isolated under Gauss-Seidel (it steps one
+    component at a time: workers would only add round trips), on one CPU, or for a system of one part.
+    """
+    from .names import split_known
+
+    if cpus is None:
+        cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if sc.simulation.algorithm != "jacobi":
+        return {}, (f"--isolate auto: nothing isolated under {sc.simulation.algorithm} (it steps one component at "
+                    "a time); use --algorithm jacobi to step the system's independent parts in parallel")
+    names = list(sc.components)
+    links = []
+    for conn in sc.connections:
+        ends = [split_known(text, names) for text in (*conn.src, *conn.dst)]
+        comps = [e[0] for e in ends if e is not None]
+        links += [(comps[0], c) for c in comps[1:]]
+    parts = placement.independent_parts(names, links)
+    if cpus < 2 or len(parts) < 2:
+        why = "one CPU to run on" if cpus < 2 else "the system is one connected part"
+        return {}, f"--isolate auto: nothing isolated ({why}: no parts to step in parallel)"
+    bins = placement.partition(parts, cpus)
+    here = min(range(len(bins)), key=lambda k: len(bins[k]))  # the master also routes and records: the smallest
+    others = [b for k, b in enumerate(bins) if k != here]
+    return {c: f"{AUTO_GROUP}_{k}" for k, members in enumerate(others, 1) for c in members}, None
 
 
 def isolated_components(system: Any) -> dict[str, float | None]:

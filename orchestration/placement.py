@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Collection, Sequence
+from collections.abc import Collection, Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from .isolation_worker import W_BUSY, W_STEPS
@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     from .isolation import IsolatedSlave
 
 __all__ = ["GROUP", "HEAVY_STEP", "OTHER_BUSY_MAX", "PLACEMENT_MODES", "PLACEMENT_VARIABLE", "environment_choice",
-           "mode"]
+           "independent_parts", "mode", "partition"]
 
 HEAVY_STEP = 30e-6
 """s: CPU time per step (mean of the first PROBE_STEPS) above which, under a parallel master, a worker
@@ -52,6 +52,42 @@ def environment_choice(variable: str, choices: Sequence[str]) -> str:
 def mode() -> str:
     """The placement mode of :data:`PLACEMENT_VARIABLE`: ``on`` (the default), ``off`` or ``one-cpu``."""
     return environment_choice(PLACEMENT_VARIABLE, PLACEMENT_MODES)
+
+
+def independent_parts(components: Sequence[str], links: Iterable[tuple[str, str]]) -> list[list[str]]:
+    """The parts of a system that exchange no value (the connected components of its connection graph, the
+    links ``(from component, to component)`` taken both ways), each in scenario order, ordered by their first
+    component: a fleet's vehicles (and a shared component with all it connects)."""
+    root = {c: c for c in components}
+
+    def find(c: str) -> str:
+        while root[c] != c:
+            root[c] = root[root[c]]
+            c = root[c]
+        return c
+
+    for a, b in links:
+        if a in root and b in root:
+            root[find(a)] = find(b)
+    parts: dict[str, list[str]] = {}
+    for c in components:
+        parts.setdefault(find(c), []).append(c)
+    return list(parts.values())
+
+
+def partition(parts: Sequence[Sequence[str]], bins: int) -> list[list[str]]:
+    """``parts`` spread over at most ``bins`` bins of about equal numbers of components (the largest part first,
+    into the emptiest bin; ties: the earlier bin), each bin's components in scenario order of their parts."""
+    if bins < 1:
+        raise ValueError("partition: bins must be >= 1")
+    out: list[list[Sequence[str]]] = [[] for _ in range(min(bins, len(parts)))]
+    size = [0] * len(out)
+    for part in sorted(parts, key=len, reverse=True):  # sorted is stable: scenario order among equals
+        k = size.index(min(size))
+        out[k].append(part)
+        size[k] += len(part)
+    order = {id(p): i for i, p in enumerate(parts)}
+    return [[c for p in sorted(b, key=lambda p: order[id(p)]) for c in p] for b in out]
 
 
 def _current_cpu() -> int | None:

@@ -239,3 +239,51 @@ def test_a_bad_isolate_option_is_one_line_before_any_fmu_loads(s1_file: Path, tm
     assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
     assert all(w in lines[0] for w in words), lines[0]
     assert not out.exists() and list(tmpdir_private.iterdir()) == []
+
+
+# ------------------------------------------------------------------ --isolate auto
+
+def test_independent_parts_and_their_partition_over_bins() -> None:
+    comps = ["p1", "c1", "p2", "c2", "shared", "p3", "c3", "lonely"]
+    links = [("c1", "p1"), ("p2", "c2"), ("shared", "p3"), ("c3", "shared"), ("p1", "ghost")]  # ghost: unknown
+    parts = placement.independent_parts(comps, links)
+    assert parts == [["p1", "c1"], ["p2", "c2"], ["shared", "p3", "c3"], ["lonely"]]
+    # largest part first into the emptiest bin: 3 | 2, 2 + 2 | 4, then 1 into the first of two equal bins
+    assert placement.partition(parts, 2) == [["shared", "p3", "c3", "lonely"], ["p1", "c1", "p2", "c2"]]
+    assert placement.partition(parts, 1) == [comps]
+    assert placement.partition(parts, 8) == [["shared", "p3", "c3"], ["p1", "c1"], ["p2", "c2"], ["lonely"]]
+    assert placement.independent_parts([], []) == []
+
+
+def test_isolate_auto_puts_a_fleets_second_vehicle_in_a_worker_group(scenario_folder: Path, tmp_path: Path,
+                                                                    tmpdir_private: Path) -> None:
+    """Two vehicles under Jacobi on a two-CPU mask: vehicle 1 in the master, vehicle 2 in worker group auto_1;
+    the CSV is the in-process one byte for byte. On one CPU nothing is isolated, with a warning."""
+    fleet = _fleet_file(scenario_folder, tmp_path, 1.0)
+    outs = {}
+    for case, extra in (("inproc", []), ("auto", ["--isolate", "auto"])):
+        outs[case] = tmp_path / case
+        code, _, err = run_cli(["run", str(fleet), "--no-plots", "--no-progress", "--out", str(outs[case]), *extra],
+                               tmpdir_private)
+        assert code == 0 and "Traceback" not in err, err
+    assert (outs["inproc"] / "signals.csv").read_bytes() == (outs["auto"] / "signals.csv").read_bytes()
+    components = json.loads((outs["auto"] / "manifest.json").read_text())["components"]
+    hosting = {n: c["worker"] for n, c in components.items()}
+    if len(os.sched_getaffinity(0)) >= 2:
+        assert hosting == {n: "auto_1" if n.endswith("_2") else None for n in components}
+    else:
+        assert set(hosting.values()) == {None} and "nothing isolated (one CPU" in err
+
+
+@pytest.mark.parametrize(("algorithm", "why"), [("jacobi", "the system is one connected part"),
+                                                ("gauss-seidel", "nothing isolated under gauss-seidel")])
+def test_isolate_auto_on_s1_isolates_nothing_and_says_why(s1_file: Path, tmp_path: Path, tmpdir_private: Path,
+                                                          algorithm: str, why: str) -> None:
+    out = tmp_path / "out"
+    code, _, err = run_cli(["run", str(s1_file), "--no-plots", "--no-progress", "--stop", "0.5", "--algorithm",
+                            algorithm, "--isolate", "auto", "--out", str(out)], tmpdir_private)
+    assert code == 0, err
+    warnings = [line for line in err.splitlines() if line.startswith("warning: --isolate auto")]
+    assert len(warnings) == 1 and why in warnings[0], err
+    components = json.loads((out / "manifest.json").read_text())["components"]
+    assert {c["isolation"] for c in components.values()} == {"none"}
