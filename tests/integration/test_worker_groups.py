@@ -204,20 +204,26 @@ def _fleet_file(scenarios: Path, folder: Path, stop: float) -> Path:
     return path
 
 
+def _fleet_in_process_and(args: list[str], scenarios: Path, tmp_path: Path, tmpdir: Path, stop: float
+                          ) -> tuple[Path, str]:
+    """Run the two-vehicle fleet in-process and with ``args``; check their CSVs are equal byte for byte; return the
+    output folder and standard error of the second run."""
+    fleet = _fleet_file(scenarios, tmp_path, stop)
+    for case, extra in (("inproc", []), ("other", args)):
+        code, _, err = run_cli(["run", str(fleet), "--no-plots", "--no-progress", "--out", str(tmp_path / case),
+                                *extra], tmpdir)
+        assert code == 0 and "Traceback" not in err, err
+    assert (tmp_path / "inproc" / "signals.csv").read_bytes() == (tmp_path / "other" / "signals.csv").read_bytes()
+    return tmp_path / "other", err
+
+
 def test_isolate_a_pattern_into_a_group_from_the_command_line(scenario_folder: Path, tmp_path: Path,
                                                               tmpdir_private: Path) -> None:
     """``--isolate '*_2:v2'``: vehicle 2 of a fleet in one worker process, vehicle 1 in the master; the CSV is
     the in-process one byte for byte, and the manifest says where each component ran."""
-    fleet = _fleet_file(scenario_folder, tmp_path, 2.0)
-    outs = {}
-    for case, extra in (("inproc", []), ("grouped", ["--isolate", "*_2:v2"])):
-        outs[case] = tmp_path / case
-        code, _, err = run_cli(["run", str(fleet), "--no-plots", "--no-progress", "--out", str(outs[case]), *extra],
-                               tmpdir_private)
-        assert code == 0, err
-    assert (outs["inproc"] / "signals.csv").read_bytes() == (outs["grouped"] / "signals.csv").read_bytes()
-    assert read_signals(outs["grouped"] / "signals.csv")["plant_2.x"].size == 201
-    components = json.loads((outs["grouped"] / "manifest.json").read_text())["components"]
+    out, _ = _fleet_in_process_and(["--isolate", "*_2:v2"], scenario_folder, tmp_path, tmpdir_private, 2.0)
+    assert read_signals(out / "signals.csv")["plant_2.x"].size == 201
+    components = json.loads((out / "manifest.json").read_text())["components"]
     hosting = {n: (c["isolation"], c["worker"]) for n, c in components.items()}
     assert {n for n, h in hosting.items() if h == ("process", "v2")} == {
         f"{c}_2" for c in ("plant", "disturbance", "observer", "reference", "controller")}
@@ -259,15 +265,8 @@ def test_isolate_auto_puts_a_fleets_second_vehicle_in_a_worker_group(scenario_fo
                                                                     tmpdir_private: Path) -> None:
     """Two vehicles under Jacobi on a two-CPU mask: vehicle 1 in the master, vehicle 2 in worker group auto_1;
     the CSV is the in-process one byte for byte. On one CPU nothing is isolated, with a warning."""
-    fleet = _fleet_file(scenario_folder, tmp_path, 1.0)
-    outs = {}
-    for case, extra in (("inproc", []), ("auto", ["--isolate", "auto"])):
-        outs[case] = tmp_path / case
-        code, _, err = run_cli(["run", str(fleet), "--no-plots", "--no-progress", "--out", str(outs[case]), *extra],
-                               tmpdir_private)
-        assert code == 0 and "Traceback" not in err, err
-    assert (outs["inproc"] / "signals.csv").read_bytes() == (outs["auto"] / "signals.csv").read_bytes()
-    components = json.loads((outs["auto"] / "manifest.json").read_text())["components"]
+    out, err = _fleet_in_process_and(["--isolate", "auto"], scenario_folder, tmp_path, tmpdir_private, 1.0)
+    components = json.loads((out / "manifest.json").read_text())["components"]
     hosting = {n: c["worker"] for n, c in components.items()}
     if len(os.sched_getaffinity(0)) >= 2:
         assert hosting == {n: "auto_1" if n.endswith("_2") else None for n in components}
