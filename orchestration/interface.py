@@ -306,10 +306,13 @@ def read_model_description(path: str | Path) -> Any:
 
 
 def _read_model_description(p: Path) -> Any:
+    """fmpy's model description of FMU ``p``, kept on disk per FMU content (:func:`fmu_cache.model_description`)."""
     from fmpy import read_model_description as fmpy_read
 
+    from . import fmu_cache
+
     try:
-        return fmpy_read(str(p), validate=False)
+        return fmu_cache.model_description(p, lambda f: fmpy_read(f, validate=False))
     except Exception as exc:  # fmpy raises plain Exception for bad archives
         raise ScenarioError(f"cannot read the model description: {exc}", file=str(p)) from exc
 
