@@ -347,7 +347,7 @@ def _importlib_version(pkg: str) -> str | None:
 
     try:
         return metadata.version(pkg)
-    except metadata.PackageNotFoundError:
+    except (metadata.PackageNotFoundError, KeyError):  # KeyError: no Version field (importlib_metadata >= 5)
         return None
 
 

@@ -19,8 +19,8 @@ MANIFEST_PACKAGES = ("uuv-cosim", "fmpy", "numpy", "pythonfmu", "scipy", "matplo
 def _oracle(name: str) -> str | None:
     try:
         return metadata.version(name)
-    except metadata.PackageNotFoundError:
-        return None
+    except (metadata.PackageNotFoundError, KeyError):  # KeyError: no Version field, where importlib.metadata is
+        return None                                    # the importlib_metadata backport (>= 5), as in a full run
 
 
 def _ours(name: str) -> str | None:
