@@ -350,9 +350,19 @@ class MasterAlgorithm:
 
 
 class GaussSeidel(MasterAlgorithm):
-    """Sequential master: components step in the direct-feedthrough order, each seeing fresh values."""
+    """Sequential master: components step in the direct-feedthrough order, each seeing fresh values.
+
+    A component in another process with no connected input (a reference, a disturbance generator) has
+    nothing to wait for: its step begins with the base step and is awaited at its place in the order,
+    so that its process steps while the master waits for another one (on one CPU: one round trip's
+    context switches fewer). Its calls and their order are the same, and so are the results.
+    """
 
     name = "gauss-seidel"
+
+    def __init__(self, system: System, slaves: Mapping[str, Slave], **kwargs: Any) -> None:
+        super().__init__(system, slaves, **kwargs)
+        self.early = [n for n in self.nodes if n.step_begin is not None and not n.has_inputs]
 
     def step(self, k: int) -> Termination | None:
         """One base step ``t_k -> t_{k+1}`` (see the module docstring for the exact semantics)."""
@@ -360,7 +370,15 @@ class GaussSeidel(MasterAlgorithm):
         t = self.t0 + k * self.h
         dt = (self.t0 + (k + 1) * self.h if k + 1 < self.n_steps else self.stop) - t
         end = None
+        begun = []
         try:
+            for node in self.early:  # no input to wait for: their processes step meanwhile
+                m = node.m
+                if m != 1 and k % m:
+                    continue
+                self.current = node.name
+                node.step_begin(t, dt if m == 1 else self._span(node, k, t), False)  # type: ignore[misc]
+                begun.append(node)
             for node in self.nodes:
                 m = node.m
                 if m != 1 and k % m:
@@ -369,7 +387,11 @@ class GaussSeidel(MasterAlgorithm):
                 if node.has_inputs:
                     node.take()
                     node.set()
-                if node.step(t, dt if m == 1 else self._span(node, k, t)):
+                if begun and node in begun:
+                    ended = node.step_end()  # type: ignore[misc]
+                else:
+                    ended = node.step(t, dt if m == 1 else self._span(node, k, t))
+                if ended:
                     end = self._terminated(node, end)
                 node.get()
         except SimulationFault:

@@ -601,8 +601,17 @@ class IsolatedSlave:
             buf = np.frombuffer(self._mm, dtype=np.float64, count=n_in + n_out, offset=CTL_BYTES)
             self._shm_in, self._shm_out = buf[:n_in], buf[n_in:]
             self._out, self._inp = out, inp
-            self._send(bytes([SLOW]) + pickle.dumps(("bind", list(reads), list(writes), check_finite)), "bind", None,
-                       [fd])
+            pipes = os.pipe(), os.pipe()  # (master -> worker), (worker -> master): the channel from now on
+            try:
+                self._send(bytes([SLOW]) + pickle.dumps(("bind", list(reads), list(writes), check_finite)), "bind",
+                           None, [fd, pipes[0][0], pipes[1][1]])
+            except BaseException:
+                for end in (*pipes[0], *pipes[1]):
+                    os.close(end)
+                raise
+            os.close(pipes[0][0])
+            os.close(pipes[1][1])
+            self._conn.use_pipes(pipes[1][0], pipes[0][1])
         except (OSError, ValueError) as exc:
             raise self._died("bind", None) from exc
         finally:
@@ -639,9 +648,9 @@ class IsolatedSlave:
         self.time = t
         conn = self._conn
         try:
-            conn.sock.sendall(HOT_FRAME.pack(HOT.size, OP_STEP, self._dirty, t, h))
+            conn.put(HOT_FRAME.pack(HOT.size, OP_STEP, self._dirty, t, h))
             self._dirty = False
-            reply = conn.sock.recv(STEP_FRAME.size)
+            reply = conn.take(STEP_FRAME.size)
         except OSError as exc:
             raise self._died(self._step_call, t) from exc
         end = self._step_reply(reply)
@@ -670,8 +679,10 @@ class IsolatedSlave:
         """The worker steps on another CPU than the master's (placement policy): begin its steps first."""
         return self._spin != 0
 
-    def step_begin(self, t: float, h: float) -> None:
-        """Send the step (set, ``doStep``, get) and return at once: a master steps several workers in parallel."""
+    def step_begin(self, t: float, h: float, parallel: bool = True) -> None:
+        """Send the step (set, ``doStep``, get) and return at once: a master steps several workers in parallel
+        (``parallel``: for the placement policy, a Jacobi master), or lets one step while it awaits another
+        (Gauss-Seidel: a component with no connected input)."""
         if self._spin == 2 and self._pending is None and self._deferred is None and self._dead is None \
                 and not self._closed:  # the usual step in spin mode, inline (as _begin and _command do it)
             q, d = self._q, self._d
@@ -690,7 +701,8 @@ class IsolatedSlave:
             self._dirty = False
             self._pending = (self._step_call, t)
             return
-        _GROUP.parallel = True
+        if parallel:
+            _GROUP.parallel = True
         self._begin(t, h)
 
     def _begin(self, t: float, h: float) -> None:
@@ -715,7 +727,7 @@ class IsolatedSlave:
                 if self._spread:
                     self._spin = 1  # the worker spins after this step; the next ones go by the control block
                 op = OP_STEP | SPIN_AFTER if self._spin else OP_STEP
-                self._conn.sock.sendall(HOT_FRAME.pack(HOT.size, op, self._dirty, t, h))
+                self._conn.put(HOT_FRAME.pack(HOT.size, op, self._dirty, t, h))
         except (OSError, ValueError) as exc:
             raise self._died(self._step_call, t) from exc
         self._dirty = False
@@ -733,7 +745,7 @@ class IsolatedSlave:
             self._spin = 2
         elif self.timeout is None and not conn._rest:  # the usual reply, read at once (as in step)
             try:
-                reply = conn.sock.recv(STEP_FRAME.size)
+                reply = conn.take(STEP_FRAME.size)
             except OSError as exc:
                 self._pending = None
                 raise self._died(call, t) from exc

@@ -130,18 +130,33 @@ class Channel:
         self._anc = socket.CMSG_SPACE(4 * struct.calcsize("i")) if fds else 0
         self._scm = (socket.SOL_SOCKET, socket.SCM_RIGHTS)
         self._poller: Any = None
+        self._rfd = self._wfd = -1  # the pipes, once :meth:`use_pipes` switched to them
+        self.put: Any = sock.sendall  # write bytes whole (the hot path's framed messages)
+        self.take: Any = sock.recv    # read at most n bytes
+
+    def use_pipes(self, rfd: int, wfd: int) -> None:
+        """From now on read the messages from pipe ``rfd`` and write them to pipe ``wfd``: a round trip costs
+        ~2 µs less than through the socket (Linux, same CPU), which still carried the descriptors. The
+        pipes are closed with the channel."""
+        import functools
+
+        self._rfd, self._wfd = rfd, wfd
+        self._anc = 0
+        self._poller = None
+        self.put = functools.partial(_write_all, wfd)
+        self.take = functools.partial(os.read, rfd)
 
     def fileno(self) -> int:
-        return self.sock.fileno()
+        return self._rfd if self._rfd >= 0 else self.sock.fileno()
 
     def send(self, data: bytes, fds: list[int] | None = None) -> None:
-        """Send one message (with descriptors ``fds``, if any)."""
+        """Send one message (with descriptors ``fds``, if any: through the socket)."""
         if fds:
             import socket
 
             socket.send_fds(self.sock, [FRAME.pack(len(data)) + data], fds)
         else:
-            self.sock.sendall(FRAME.pack(len(data)) + data)
+            self.put(FRAME.pack(len(data)) + data)
 
     def _read(self) -> bytes:
         if self._anc:
@@ -150,7 +165,7 @@ class Channel:
                 if (level, kind) == self._scm:
                     self.fds.extend(struct.unpack(f"{len(raw) // 4}i", raw[:len(raw) - len(raw) % 4]))
         else:
-            data = self.sock.recv(_CHUNK)
+            data = self.take(_CHUNK)
         if not data:
             raise EOFError("the other end closed the connection")
         return data
@@ -163,7 +178,7 @@ class Channel:
             import select
 
             self._poller = select.poll()
-            self._poller.register(self.sock.fileno(), select.POLLIN)
+            self._poller.register(self.fileno(), select.POLLIN)
         return bool(self._poller.poll(timeout * 1000.0))
 
     def recv(self) -> bytes:
@@ -184,11 +199,20 @@ class Channel:
             data += self._read()
 
     def close(self) -> None:
-        for fd in self.fds:
-            with contextlib.suppress(OSError):
-                os.close(fd)
+        for fd in (*self.fds, self._rfd, self._wfd):
+            if fd >= 0:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
         self.fds = []
+        self._rfd = self._wfd = -1
         self.sock.close()
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """Write all of ``data`` to ``fd`` (a pipe: one write up to PIPE_BUF bytes, then as the reader takes them)."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
 
 
 class _Worker:
@@ -211,9 +235,11 @@ class _Worker:
     def bind(self, reads: list, writes: list, check_finite: bool) -> None:
         import numpy as np
 
-        if not self.conn.fds:
-            raise ValueError("bind: the shared value buffer did not come with the command")
-        fd = self.conn.fds.pop()
+        if len(self.conn.fds) < 3:
+            raise ValueError("bind: the shared value buffer and the pipes did not come with the command")
+        fd, rfd, wfd = self.conn.fds[:3]
+        del self.conn.fds[:3]
+        self.conn.use_pipes(rfd, wfd)  # the reply to bind and every later message: through the pipes
         n_in, n_out = len(writes), len(reads)
         self.mm = mmap.mmap(fd, CTL_BYTES + 8 * (n_in + n_out))
         os.close(fd)
@@ -293,7 +319,7 @@ class _Worker:
                 if failed is not None:
                     conn.send(GET_FAILED + STEP_REPLY.pack(bool(end), slave.time) + failed)
                 else:
-                    conn.sock.sendall(STEP_FRAME.pack(STEP_FRAME.size - 4, OK, bool(end), slave.time))
+                    conn.put(STEP_FRAME.pack(STEP_FRAME.size - 4, OK, bool(end), slave.time))
                 return True
             name, *args = pickle.loads(msg[1:])
             if name == "close":
@@ -495,11 +521,19 @@ class _Host:
 
     def _handle(self, member: _Worker, msg: bytes) -> bool:
         """``member`` answers the command ``msg``; False when it is closed (dropped then)."""
+        import select
+
         self.changed = True
-        if member.handle(msg):
-            return True
-        self._drop(member)
-        return False
+        before = member.conn.fileno()
+        if not member.handle(msg):
+            self._drop(member)
+            return False
+        after = member.conn.fileno()
+        if after != before:  # bind switched its channel to pipes: watch the new descriptor
+            self.poller.unregister(before)
+            self.poller.register(after, select.POLLIN)
+            self.members[after] = self.members.pop(before)
+        return True
 
     def _ready(self, spinning: list[_Worker]) -> list[int]:
         """Descriptors (host, components) with a command: blocks until there is one.

@@ -286,3 +286,34 @@ def test_isolate_auto_on_s1_isolates_nothing_and_says_why(s1_file: Path, tmp_pat
     assert len(warnings) == 1 and why in warnings[0], err
     components = json.loads((out / "manifest.json").read_text())["components"]
     assert {c["isolation"] for c in components.values()} == {"none"}
+
+
+# ------------------------------------------------------------------ Gauss-Seidel: an input-less isolated FMU
+
+@pytest.mark.parametrize("fault", ["raise", "discard", "exit"])
+def test_an_isolated_fmu_without_inputs_steps_early_under_gauss_seidel_with_the_same_fault(
+        s1_file: Path, fault_controller: Path, fault: str, private_tempdir: Path) -> None:
+    """Gauss-Seidel begins the step of an isolated FMU with no connected input at the start of the base step
+    and awaits it at its place in the order. The faulty controller added to S1 unconnected ('rogue'), failing
+    at t = 0.5 s: the fault, its message and the results up to it are those of the same FMU isolated under
+    Jacobi (the other path that begins steps early) and, for the faults a process survives, in-process."""
+    from orchestration.scenario import ComponentSpec
+
+    results = {}
+    for case, algorithm, isolate in (("gs", "gauss-seidel", {"rogue", "reference", "disturbance"}),
+                                     ("jacobi", "jacobi", {"rogue"}), ("inproc", "gauss-seidel", set())):
+        if case == "inproc" and fault == "exit":
+            continue
+        sc = _s1(s1_file, algorithm)
+        sc.components["rogue"] = ComponentSpec(name="rogue", fmu=fault_controller,
+                                               start_values={"fault": fault, "fail_time": 0.5})
+        with pytest.warns(Warning, match="unconnected"):
+            results[case], _ = _grouped_run(sc, isolate, {})
+        assert live_workers() == [] and list(private_tempdir.iterdir()) == []
+    gs = results["gs"]
+    assert gs.status == "fault" and str(gs.fault).startswith("component 'rogue': ") and "t=0.5 s" in str(gs.fault)
+    for other in [r for k, r in results.items() if k != "gs"]:
+        assert type(other.fault) is type(gs.fault) and str(other.fault) == str(gs.fault)
+        assert other.steps_done == gs.steps_done == 50
+    if "inproc" in results:
+        assert _same_signals(results["inproc"], gs) == []
