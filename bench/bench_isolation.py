@@ -40,9 +40,11 @@ CASES: dict[str, tuple[str, str | None, str]] = {
     "gs in-process": ("gauss-seidel", None, "on"),
     "gs isolated": ("gauss-seidel", "all", "on"),
     "gs isolated, placement off": ("gauss-seidel", "all", "off"),
+    "gs isolated, one worker group": ("gauss-seidel", "all:w", "on"),
     "jacobi in-process": ("jacobi", None, "on"),
     "jacobi isolated": ("jacobi", "all", "on"),
     "jacobi isolated, placement off": ("jacobi", "all", "off"),
+    "jacobi isolated, one worker group": ("jacobi", "all:w", "on"),
     "jacobi MPC isolated": ("jacobi", "controller", "on"),
     "jacobi MPC isolated, one CPU": ("jacobi", "controller", "one-cpu"),
     "jacobi MPC isolated, placement off": ("jacobi", "controller", "off"),
@@ -169,7 +171,9 @@ def section(samples: dict[str, list[float]], rt: dict[str, float] | None, load: 
         "scenarios/fleet_setpoints.toml with two S1 vehicles for 40 s under Jacobi; `vehicle 2 in one worker "
         "group`: `--isolate '*_2:vehicle_2'`, its five FMUs in one worker process, which the policy moves to the "
         "other CPU while the master steps vehicle 1; `each vehicle in a worker group`: `--isolate '*_1:vehicle_1' "
-        "--isolate '*_2:vehicle_2'`, the master steps no FMU itself.",
+        "--isolate '*_2:vehicle_2'`, the master steps no FMU itself. "
+        "`isolated, one worker group`: `--isolate all:w`, every FMU out of the master's process, all five in one "
+        "worker process.",
         f"Machine: {machine()}; load average {load[0]} at the start, {load[1]} at the end.",
         "",
         *rows,
