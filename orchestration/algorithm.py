@@ -370,15 +370,8 @@ class GaussSeidel(MasterAlgorithm):
         t = self.t0 + k * self.h
         dt = (self.t0 + (k + 1) * self.h if k + 1 < self.n_steps else self.stop) - t
         end = None
-        begun = []
         try:
-            for node in self.early:  # no input to wait for: their processes step meanwhile
-                m = node.m
-                if m != 1 and k % m:
-                    continue
-                self.current = node.name
-                node.step_begin(t, dt if m == 1 else self._span(node, k, t), False)  # type: ignore[misc]
-                begun.append(node)
+            begun = self._begin_early(k, t, dt) if self.early else ()
             for node in self.nodes:
                 m = node.m
                 if m != 1 and k % m:
@@ -399,6 +392,18 @@ class GaussSeidel(MasterAlgorithm):
         except Exception as exc:
             raise self._wrap(exc, k) from exc
         return end
+
+    def _begin_early(self, k: int, t: float, dt: float) -> list[_Node]:
+        """Begin the steps of :attr:`early` due at ``k`` (no input to wait for: their processes step meanwhile)."""
+        begun = []
+        for node in self.early:
+            m = node.m
+            if m != 1 and k % m:
+                continue
+            self.current = node.name
+            node.step_begin(t, dt if m == 1 else self._span(node, k, t), False)  # type: ignore[misc]
+            begun.append(node)
+        return begun
 
 
 class Jacobi(MasterAlgorithm):

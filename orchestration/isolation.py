@@ -963,14 +963,14 @@ def isolate_option(item: str, components: Collection[str], file: str | None = No
     import fnmatch
 
     from .errors import ScenarioError, suggest
-    from .scenario import WORKER_NAME
+    from .scenario import WORKER_NAME, WORKER_NAME_RULE
 
     name, worker = item, None
     if item not in components and ":" in item:
         name, worker = item.rsplit(":", 1)
         if not WORKER_NAME.fullmatch(worker):
-            raise ScenarioError(f"--isolate {item}: the worker group must be a name of letters, digits, '_', '.' "
-                                f"or '-', got {worker!r}", file=file, variable="--isolate")
+            raise ScenarioError(f"--isolate {item}: the worker group must be {WORKER_NAME_RULE}, got {worker!r}",
+                                file=file, variable="--isolate")
     if name == "all":
         targets = list(components)
     elif name in components:
@@ -997,23 +997,25 @@ def automatic_groups(sc: Any, cpus: int | None = None) -> tuple[dict[str, str], 
     the components that exchange no value, e.g. a fleet's vehicles) are spread over as many bins as the
     master may use CPUs (``cpus``, default its affinity mask; :func:`~orchestration.placement.partition`):
     the smallest bin (the first of equals) stays in the master's process, which also routes and records
-    every value; each other one is the worker group ``auto_K``, which
-    the placement policy moves to a CPU of its own. Nothing is isolated under Gauss-Seidel (it steps one
+    every value; each other one is the worker group ``auto_K``, which the placement policy moves to a
+    CPU of its own. Nothing is isolated under Gauss-Seidel (it steps one
     component at a time: workers would only add round trips), on one CPU, or for a system of one part.
     """
+    from itertools import pairwise
+
     from .names import split_known
 
     if cpus is None:
-        cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        cpus = placement.usable_cpus()
     if sc.simulation.algorithm != "jacobi":
         return {}, (f"--isolate auto: nothing isolated under {sc.simulation.algorithm} (it steps one component at "
                     "a time); use --algorithm jacobi to step the system's independent parts in parallel")
     names = list(sc.components)
-    links = []
+    links: list[tuple[str, str]] = []
     for conn in sc.connections:
         ends = [split_known(text, names) for text in (*conn.src, *conn.dst)]
         comps = [e[0] for e in ends if e is not None]
-        links += [(comps[0], c) for c in comps[1:]]
+        links += pairwise(comps)
     parts = placement.independent_parts(names, links)
     if cpus < 2 or len(parts) < 2:
         why = "one CPU to run on" if cpus < 2 else "the system is one connected part"

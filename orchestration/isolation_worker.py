@@ -7,8 +7,9 @@ the FMUs of a worker group: :class:`_Host`). Messages are framed by :class:`Chan
 length, then the bytes). Each FMU is hosted with :class:`orchestration.slave.FMUSlave`
 (:class:`_Worker`), which serves the parent's commands on its own socket, one reply per command:
 
-- pickled tuples ``(name, *args)`` for the slow calls: ``load``, ``bind`` (the file descriptor
-  of the shared value buffer comes with it, ``SCM_RIGHTS``), ``initialize``,
+- pickled tuples ``(name, *args)`` for the slow calls: ``load``, ``bind`` (the descriptors of the
+  shared value buffer and of two pipes come with it, ``SCM_RIGHTS``: its reply and every later
+  message travel on the pipes, :meth:`Channel.use_pipes`), ``initialize``,
   ``exit_initialization``, ``set_values``, ``get_values``, ``state``, ``close``;
 - the hot path, packed bytes ``op, dirty, t, h`` (:data:`HOT`): ``STEP`` is set the inputs (when
   ``dirty``), ``doStep(t, h)``, get the outputs, all in one round trip, replied with the step's
@@ -22,11 +23,11 @@ write the shared pages in place. Spin mode (asked by the master with :data:`SPIN
 when the placement policy has moved the worker to a CPU of its own): the master writes a step's
 ``dirty, t, h`` into the control block and then its sequence number; the worker, which watches
 that number for :data:`WORKER_SPIN` s after each command, steps and writes the reply (status, end
-request, time, then the reply's number); a failure's description still travels on the socket.
-Whichever side sleeps on the socket says so in the block and the other sends :data:`WAKE`; as
+request, time, then the reply's number); a failure's description still travels on the channel.
+Whichever side sleeps on the channel says so in the block and the other sends :data:`WAKE`; as
 "I sleep" and "a command is there" can pass each other (x86 orders a store before a later load
 only with a fence), a sleeper looks at the block again every :data:`ASLEEP_POLL` s. Other commands
-in spin mode are announced in the block (``OP_SOCKET``) and sent on the socket. The first
+in spin mode are announced in the block (``OP_SOCKET``) and sent on the channel. The first
 :data:`PROBE_STEPS` steps' CPU time is measured by the worker (the policy's input).
 Replies: ``b"\\x00"`` (done) or ``b"\\x01"`` + a pickled description of the exception, which the
 parent turns back into the same exception (:func:`describe_exception`).

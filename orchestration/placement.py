@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     from .isolation import IsolatedSlave
 
 __all__ = ["GROUP", "HEAVY_STEP", "OTHER_BUSY_MAX", "PLACEMENT_MODES", "PLACEMENT_VARIABLE", "environment_choice",
-           "independent_parts", "mode", "partition"]
+           "independent_parts", "mode", "partition", "usable_cpus"]
 
 HEAVY_STEP = 30e-6
 """s: CPU time per step (mean of the first PROBE_STEPS) above which, under a parallel master, a worker
@@ -52,6 +52,11 @@ def environment_choice(variable: str, choices: Sequence[str]) -> str:
 def mode() -> str:
     """The placement mode of :data:`PLACEMENT_VARIABLE`: ``on`` (the default), ``off`` or ``one-cpu``."""
     return environment_choice(PLACEMENT_VARIABLE, PLACEMENT_MODES)
+
+
+def usable_cpus() -> int:
+    """How many CPUs this process may run on (its affinity mask; elsewhere the machine's count)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def independent_parts(components: Sequence[str], links: Iterable[tuple[str, str]]) -> list[list[str]]:

@@ -191,7 +191,9 @@ def core_free(samples: int = 5, interval: float = 0.005) -> bool:
     """True when the run's process and this worker can have a core each: in most of ``samples`` readings of
     ``/proc/loadavg`` ``interval`` s apart, the tasks running (those two included) do not outnumber the CPUs
     this process may use (a passing task does not count). Elsewhere True."""
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    from .placement import usable_cpus
+
+    cpus = usable_cpus()
     free = 0
     for k in range(samples):
         if k:

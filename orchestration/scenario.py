@@ -131,6 +131,8 @@ ISOLATION_MODES = ("none", "process")
 ``worker`` group's)."""
 WORKER_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 """A worker group's name (it names the group's temporary folder)."""
+WORKER_NAME_RULE = "a name of letters, digits, '_', '.' or '-'"
+""":data:`WORKER_NAME` in words, for error messages."""
 _CONN_KEYS = ("from", "to", "delay", "factor", "offset")
 _CONN_REQUIRED = ("from", "to")
 _REC_KEYS = ("signals",)
@@ -458,8 +460,8 @@ def _worker(t: Mapping[str, Any], file: str, component: str) -> str | None:
         return None
     value = t["worker"]
     if not isinstance(value, str) or not WORKER_NAME.fullmatch(value):
-        raise ScenarioError(f"worker must be a name of letters, digits, '_', '.' or '-' (a worker group), "
-                            f"got {value!r}", file=file, component=component, variable="worker")
+        raise ScenarioError(f"worker must be {WORKER_NAME_RULE} (a worker group), got {value!r}", file=file,
+                            component=component, variable="worker")
     if t.get("isolation", "process") != "process":
         raise ScenarioError(f"worker = {value!r} hosts the component in a worker process: it needs isolation = "
                             f"'process' (or no isolation key), got {t['isolation']!r}", file=file,

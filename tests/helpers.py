@@ -129,3 +129,43 @@ def set_ports(slave: Any, **values: float | str | bool | int) -> None:
         setter = {"Real": slave.set_real, "Integer": slave.set_integer,
                   "Boolean": slave.set_boolean, "String": slave.set_string}[port.kind]
         setter([port.value_reference], [value])
+
+
+def differing_signals(a: Any, b: Any) -> list[str]:
+    """The signals two runs (RunResult) recorded differently, bit for bit; the MPC's ``solve_time``, its own
+    wall-clock measurement, left out. The two must have recorded the same signals."""
+    assert set(a.signals) == set(b.signals)
+    return [n for n in a.signals if n != "controller.solve_time" and not np.array_equal(a[n], b[n], equal_nan=True)]
+
+
+def assert_same_fault(a: Any, b: Any, component: str, t: float, steps: int, *, signals: bool = True) -> None:
+    """Two runs (RunResult) ended by the same fault: status, class and message (naming ``component`` at ``t`` s),
+    ``steps`` steps done, and (``signals``) every signal up to it."""
+    assert a.status == b.status == "fault", (a.fault, b.fault)
+    assert type(a.fault) is type(b.fault) and str(a.fault) == str(b.fault)
+    assert str(a.fault).startswith(f"component '{component}': ") and f"t={t:g} s" in str(a.fault), str(a.fault)
+    assert a.steps_done == b.steps_done == steps
+    if signals:
+        assert differing_signals(a, b) == []
+
+
+def _released_together(barrier: Any, out: Any, target: Any, args: tuple) -> None:
+    barrier.wait()
+    out.put(target(*args))
+
+
+def in_racing_processes(target: Any, *args: Any, n: int = 4, timeout: float = 60) -> list[Any]:
+    """``target(*args)``'s results from ``n`` forked processes released at once (a barrier): concurrent writers of
+    a cache. Each process must end with status 0."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    barrier, out = ctx.Barrier(n), ctx.Queue()
+    procs = [ctx.Process(target=_released_together, args=(barrier, out, target, args)) for _ in range(n)]
+    for p in procs:
+        p.start()
+    results = [out.get(timeout=timeout) for _ in procs]
+    for p in procs:
+        p.join(timeout=timeout)
+        assert p.exitcode == 0
+    return results

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from helpers import error_lines, run_cli
+from helpers import assert_same_fault, differing_signals, error_lines, run_cli
 
 from orchestration import load_scenario, placement, run
 from orchestration.isolation import PLACEMENT_VARIABLE, WORKER_START_VARIABLE, isolating_factory, live_workers
@@ -67,10 +67,7 @@ def _assert_equal(a: Any, b: Any, stop: float = STOP) -> None:
     assert a.ok and b.ok, (a.fault, b.fault)
     assert a.steps_done == b.steps_done == round(stop / 0.01)
     np.testing.assert_array_equal(a.time, b.time)
-    assert set(a.signals) == set(b.signals) and len(a.signals) > 40
-    # the MPC's solve_time is its own wall-clock measurement; every other signal must be identical
-    differ = [n for n in a.signals if n != "controller.solve_time" and not np.array_equal(a[n], b[n], equal_nan=True)]
-    assert differ == []
+    assert len(a.signals) > 40 and differing_signals(a, b) == []
     assert abs(a["plant.z"][-1]) > 1e-3  # the vehicle moved: the comparison is not one of constants
 
 
@@ -167,14 +164,7 @@ def test_a_fault_on_the_inline_step_is_the_fault_of_the_general_path(s1_file: Pa
         sc.metrics = []
         results[limit] = run(sc, slave_factory=isolating_factory(["controller"], default_timeout=limit))
         assert live_workers() == []
-    inline, general = results[None], results[60.0]
-    assert inline.status == general.status == "fault"
-    assert type(inline.fault) is type(general.fault) and str(inline.fault) == str(general.fault)
-    assert str(inline.fault).startswith("component 'controller': ") and "t=0.5 s" in str(inline.fault)
-    assert inline.steps_done == general.steps_done == 50
-    differ = [n for n in inline.signals if n != "controller.solve_time"
-              and not np.array_equal(inline[n], general[n], equal_nan=True)]
-    assert differ == []
+    assert_same_fault(results[None], results[60.0], "controller", 0.5, 50)
 
 
 # ---------------------------------------------------------------- under a parallel master: the heavy worker apart
@@ -267,14 +257,7 @@ def test_a_fault_in_spin_mode_is_the_fault_of_the_socket_path(s1_file: Path, fau
         apart[spin] = {flag for t, _, _, flag in seen["controller"] if t > PROBE_T + 0.015}
         assert live_workers() == []
     assert apart == {False: {False}, True: {True}}
-    socket, spin = results[False], results[True]
-    assert socket.status == spin.status == "fault"
-    assert type(socket.fault) is type(spin.fault) and str(socket.fault) == str(spin.fault)
-    assert str(spin.fault).startswith("component 'controller': ") and "t=1.5 s" in str(spin.fault)
-    assert socket.steps_done == spin.steps_done == 150
-    differ = [n for n in spin.signals if n != "controller.solve_time"
-              and not np.array_equal(socket[n], spin[n], equal_nan=True)]
-    assert differ == []
+    assert_same_fault(results[False], results[True], "controller", 1.5, 150)
 
 
 def test_no_worker_goes_apart_when_other_work_keeps_the_cpus_busy(s1_file: Path) -> None:

@@ -14,9 +14,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
-from helpers import error_lines, read_signals, run_cli
+from helpers import assert_same_fault, differing_signals, error_lines, read_signals, run_cli
 
 from orchestration import load_scenario, parse_scenario, placement, run
 from orchestration.errors import ScenarioError
@@ -64,12 +63,6 @@ def _grouped_run(sc: Any, isolate: set[str], workers: dict[str, str], **factory:
     return run(sc, slave_factory=make), seen
 
 
-def _same_signals(a: Any, b: Any) -> list[str]:
-    """Signals that differ (the MPC's solve_time, its own wall-clock measurement, left out)."""
-    assert set(a.signals) == set(b.signals)
-    return [n for n in a.signals if n != "controller.solve_time" and not np.array_equal(a[n], b[n], equal_nan=True)]
-
-
 @pytest.fixture
 def private_tempdir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     """The folder where this process makes its temporary folders (the workers' among them), empty."""
@@ -86,7 +79,7 @@ def test_a_worker_group_hosts_its_fmus_in_one_process_with_equal_results(s1_file
     grouped, seen = _grouped_run(_s1(s1_file, algorithm), {*GROUP, "disturbance"}, GROUP)
     assert inproc.ok and grouped.ok, grouped.fault
     assert grouped.steps_done == inproc.steps_done == 100
-    assert _same_signals(inproc, grouped) == [] and len(inproc.signals) > 40
+    assert differing_signals(inproc, grouped) == [] and len(inproc.signals) > 40
     assert abs(inproc["plant.z"][-1]) > 1e-3  # the vehicle moved: not a comparison of constants
     pids = {name: {pid for _, pid, _, _ in rows} for name, rows in seen.items()}
     assert set(pids) == {*GROUP, "disturbance"} and all(len(p) == 1 for p in pids.values())
@@ -111,7 +104,7 @@ def test_a_parallel_master_moves_a_group_to_another_cpu_as_a_whole(s1_file: Path
     workers = {"observer": "w", "controller": "w"}
     grouped, seen = _grouped_run(_s1(s1_file, "jacobi", long), {"plant", *workers}, workers)
     inproc = run(_s1(s1_file, "jacobi", long))
-    assert grouped.ok and _same_signals(inproc, grouped) == []
+    assert grouped.ok and differing_signals(inproc, grouped) == []
     assert live_workers() == [] and os.sched_getaffinity(0) == mask
     after = {n: [r for r in rows if r[0] > PROBE_STEPS * 0.01 + 0.015] for n, rows in seen.items()}
     assert after["observer"] and all(r[3] for n in workers for r in after[n])  # both apart, to the end
@@ -143,12 +136,7 @@ def test_a_fault_of_one_fmu_of_a_group_is_its_fault_alone(s1_file: Path, fault_c
                  set_values={"controller.fault": fault, "controller.fail_time": 0.5})
         results[bool(workers)], _ = _grouped_run(sc, {"controller", "observer"}, workers, default_timeout=limit)
         assert live_workers() == [] and list(private_tempdir.iterdir()) == []
-    alone, grouped = results[False], results[True]
-    assert alone.status == grouped.status == "fault"
-    assert type(alone.fault) is type(grouped.fault) and str(alone.fault) == str(grouped.fault)
-    assert str(grouped.fault).startswith("component 'controller': ") and "t=0.5 s" in str(grouped.fault)
-    assert alone.steps_done == grouped.steps_done == 50
-    assert _same_signals(alone, grouped) == []
+    assert_same_fault(results[False], results[True], "controller", 0.5, 50)
 
 
 # ------------------------------------------------------------------ scenario files and the command line
@@ -310,10 +298,6 @@ def test_an_isolated_fmu_without_inputs_steps_early_under_gauss_seidel_with_the_
         with pytest.warns(Warning, match="unconnected"):
             results[case], _ = _grouped_run(sc, isolate, {})
         assert live_workers() == [] and list(private_tempdir.iterdir()) == []
-    gs = results["gs"]
-    assert gs.status == "fault" and str(gs.fault).startswith("component 'rogue': ") and "t=0.5 s" in str(gs.fault)
-    for other in [r for k, r in results.items() if k != "gs"]:
-        assert type(other.fault) is type(gs.fault) and str(other.fault) == str(gs.fault)
-        assert other.steps_done == gs.steps_done == 50
-    if "inproc" in results:
-        assert _same_signals(results["inproc"], gs) == []
+    for case in ("jacobi", "inproc"):  # Jacobi's signals differ from Gauss-Seidel's: the algorithm
+        if case in results:
+            assert_same_fault(results[case], results["gs"], "rogue", 0.5, 50, signals=case == "inproc")

@@ -6,7 +6,6 @@ the tests compare bit patterns, not tolerances: a cached design must be the very
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import subprocess
 import sys
@@ -16,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import in_racing_processes
 
 from components import design_cache
 from components.linearization import extended_model, hover_linearization
@@ -153,24 +153,15 @@ def test_cache_off(monkeypatch, tmp_path):
     assert design_cache.cache_root() == tmp_path / "uuv-cosim" / "design"
 
 
-def _worker(root: str, barrier, out) -> None:
+def _worker(root: str) -> bytes:
     os.environ[design_cache.CACHE_ENV] = root
-    barrier.wait()
     Ad, Bd, X, G, _, _ = _designs()
-    out.put(b"".join(a.tobytes() for a in (Ad, Bd, X, G)))
+    return b"".join(a.tobytes() for a in (Ad, Bd, X, G))
 
 
 def test_concurrent_writers_of_one_key(cache, monkeypatch):
     """Processes that miss together all get the computed bits; one entry per key, no temporary file left."""
-    ctx = multiprocessing.get_context("fork")
-    barrier, out = ctx.Barrier(4), ctx.Queue()
-    procs = [ctx.Process(target=_worker, args=(str(cache), barrier, out)) for _ in range(4)]
-    for p in procs:
-        p.start()
-    results = [out.get(timeout=60) for _ in procs]
-    for p in procs:
-        p.join(timeout=60)
-        assert p.exitcode == 0
+    results = in_racing_processes(_worker, str(cache))
     Ad, Bd, X, G, _, _ = _fresh(monkeypatch)
     assert set(results) == {b"".join(a.tobytes() for a in (Ad, Bd, X, G))}
     assert len(list(cache.glob("*.npy"))) == 3

@@ -6,14 +6,15 @@ the FMU as a fresh parse does, and a changed FMU must be parsed again.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import time
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fmpy import read_model_description
+from helpers import in_racing_processes
 
 from orchestration import fmu_cache
 from orchestration.observers import file_sha256
@@ -124,23 +125,14 @@ def test_read_errors_propagate_and_nothing_is_kept(cache, tmp_path):
     assert not list(cache.glob("*/*.pickle"))
 
 
-def _worker(root: str, fmu: str, barrier, out) -> None:
+def _worker(root: str, fmu: str) -> Any:
     os.environ[fmu_cache.CACHE_ENV] = root
-    barrier.wait()
-    out.put(_summary(fmu_cache.model_description(fmu, Reader())))
+    return _summary(fmu_cache.model_description(fmu, Reader()))
 
 
 def test_concurrent_runs(cache, tmp_path):
     fmu = _fmu(tmp_path / "a.fmu")
-    ctx = multiprocessing.get_context("fork")
-    barrier, out = ctx.Barrier(4), ctx.Queue()
-    procs = [ctx.Process(target=_worker, args=(str(cache), str(fmu), barrier, out)) for _ in range(4)]
-    for p in procs:
-        p.start()
-    got = [out.get(timeout=60) for _ in procs]
-    for p in procs:
-        p.join(timeout=60)
-        assert p.exitcode == 0
+    got = in_racing_processes(_worker, str(cache), str(fmu))
     assert all(g == _summary(read_model_description(str(fmu), validate=False)) for g in got)
     assert len(list(cache.glob("*/model-description-*.pickle"))) == 1
     assert not list(cache.glob("*/.tmp-*"))
