@@ -971,6 +971,9 @@ def isolate_option(item: str, components: Collection[str], file: str | None = No
         if not WORKER_NAME.fullmatch(worker):
             raise ScenarioError(f"--isolate {item}: the worker group must be {WORKER_NAME_RULE}, got {worker!r}",
                                 file=file, variable="--isolate")
+    if not name:
+        raise ScenarioError(f"--isolate {item!r}: expected NAME[:WORKER] (NAME a component, 'all', 'auto' or a "
+                            "pattern such as '*_2')", file=file, variable="--isolate")
     if name == "all":
         targets = list(components)
     elif name in components:

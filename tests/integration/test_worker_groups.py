@@ -224,6 +224,7 @@ def test_isolate_a_pattern_into_a_group_from_the_command_line(scenario_folder: P
     ("nomatch*:w", ["pattern 'nomatch*' matches no component"]),
     ("controler:w", ["unknown component 'controler'", "'controller'"]),
     ("controller:bad/name", ["worker group must be a name", "'bad/name'"]),
+    (":w", ["expected NAME[:WORKER]"]),
 ])
 def test_a_bad_isolate_option_is_one_line_before_any_fmu_loads(s1_file: Path, tmp_path: Path, tmpdir_private: Path,
                                                                item: str, words: list[str]) -> None:
@@ -301,3 +302,38 @@ def test_an_isolated_fmu_without_inputs_steps_early_under_gauss_seidel_with_the_
     for case in ("jacobi", "inproc"):  # Jacobi's signals differ from Gauss-Seidel's: the algorithm
         if case in results:
             assert_same_fault(results[case], results["gs"], "rogue", 0.5, 50, signals=case == "inproc")
+
+
+# ------------------------------------------------------------------ material we did not write
+
+def test_reference_fmus_of_fmi_1_2_3_in_one_worker_group_equal_in_process(request: pytest.FixtureRequest,
+                                                                          tmp_path: Path, tmpdir_private: Path) -> None:
+    """The Modelica Reference-FMUs (compiled here), FMI 3.0 BouncingBall feeding FMI 2.0 Feedthrough, FMI 1.0
+    Dahlquist and FMI 2.0 Stair: all four in one worker process under Gauss-Seidel, and ``--isolate auto``
+    under Jacobi (three independent parts over two bins), give the in-process CSV byte for byte."""
+    from c_fmus import reference_fmus
+
+    ref = reference_fmus(Path(request.config.cache.mkdir("reference-fmus")), versions="123")
+    system = tmp_path / "ref.toml"
+    system.write_text(
+        '[simulation]\nstop = 3.0\nstep = 0.01\n'
+        + "".join(f'[components.{name}]\nfmu = "{ref[model, version]}"\n' for name, model, version in (
+            ("ball", "BouncingBall", "3"), ("dahlquist", "Dahlquist", "1"), ("stair", "Stair", "2"),
+            ("through", "Feedthrough", "2"))) +
+        '[[connections]]\nfrom = "ball.h"\nto = "through.Float64_continuous_input"\n'
+        '[recording]\nsignals = ["ball.h", "ball.v", "dahlquist.x", "stair.counter", '
+        '"through.Float64_continuous_output"]\n')
+    cases = {"gs": [], "gs group": ["--isolate", "all:w"], "jacobi": ["--algorithm", "jacobi"],
+             "jacobi auto": ["--algorithm", "jacobi", "--isolate", "auto"]}
+    for case, extra in cases.items():
+        code, _, err = run_cli(["run", str(system), "--no-plots", "--no-progress", "--out", str(tmp_path / case),
+                                *extra], tmpdir_private)
+        assert code == 0 and "Traceback" not in err, err
+    csv = {case: (tmp_path / case / "signals.csv").read_bytes() for case in cases}
+    assert csv["gs"] == csv["gs group"] and csv["jacobi"] == csv["jacobi auto"]
+    assert read_signals(tmp_path / "gs" / "signals.csv")["ball.h"].min() < 0.5  # the ball fell: not constants
+    hosting = {n: c["worker"] for n, c in
+               json.loads((tmp_path / "jacobi auto" / "manifest.json").read_text())["components"].items()}
+    if len(os.sched_getaffinity(0)) >= 2:  # parts {ball, through}, {dahlquist}, {stair}: 2 | 1 + 1
+        assert hosting == {"ball": None, "through": None, "dahlquist": "auto_1", "stair": "auto_1"}
+    assert list(tmpdir_private.iterdir()) == []
