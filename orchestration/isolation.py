@@ -224,8 +224,13 @@ def check_environment() -> None:
 
 
 def _fork_allowed() -> bool:
-    """Workers are forked from the master when it can: POSIX, one Python thread (no lock held by another)."""
+    """Workers are forked from the master when it can: POSIX, one Python thread (no lock held by another).
+    The manifest's platform thread, if a run started one (a custom slave factory), is awaited first."""
     import threading
+
+    from .observers import platform_prefetched
+
+    platform_prefetched()
 
     return (hasattr(os, "fork") and threading.active_count() == 1
             and environment_choice(WORKER_START_VARIABLE, WORKER_STARTS) == "fork")

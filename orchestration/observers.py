@@ -38,8 +38,8 @@ import numpy as np
 from .results_io import header_line
 from .system import Ref, System
 
-__all__ = ["Recorder", "StreamingRecorder", "build_manifest", "file_sha256", "make_recorder", "prefetch_platform",
-           "write_json"]
+__all__ = ["Recorder", "StreamingRecorder", "build_manifest", "file_sha256", "make_recorder", "platform_prefetched",
+           "prefetch_platform", "write_json"]
 
 
 class Recorder:
@@ -368,10 +368,15 @@ def prefetch_platform() -> None:
         _PLATFORM_THREAD.start()
 
 
-def _platform() -> str:
-    """``platform.platform()``, once the thread of :func:`prefetch_platform` (if any) has computed it."""
+def platform_prefetched() -> None:
+    """Wait for the thread of :func:`prefetch_platform`, if one runs (a few ms): before a fork."""
     if _PLATFORM_THREAD is not None:
         _PLATFORM_THREAD.join()
+
+
+def _platform() -> str:
+    """``platform.platform()``, once the thread of :func:`prefetch_platform` (if any) has computed it."""
+    platform_prefetched()
     return platform.platform()
 
 

@@ -303,3 +303,26 @@ def test_a_mistyped_isolation_environment_variable_is_refused_before_any_fmu_loa
     assert variable in lines[0] and repr(typo) in lines[0] and f"'{nearest}'" in lines[0], lines[0]
     assert "Traceback" not in err
     assert not out.exists() and not list(tmpdir_private.iterdir())  # refused before the output folder and any FMU
+
+
+def test_a_first_run_with_an_isolating_factory_still_forks_its_workers(s1_file: Path, tmp_path: Path) -> None:
+    """A fresh process whose first run isolates through a slave factory (the scenario says nothing of isolation,
+    so the run starts the manifest's platform thread while the FMUs load; here it lasts 0.5 s): the fork waits
+    for that thread, and the workers are forks of the master (its command line), not new interpreters."""
+    import subprocess
+    import sys
+
+    script = (
+        "import platform, sys, time\nfrom pathlib import Path\n"
+        "slow = platform.platform; platform.platform = lambda: (time.sleep(0.5), slow())[1]  # the thread lasts\n"
+        "from orchestration import load_scenario, run\nfrom orchestration.isolation import isolating_factory\n"
+        "sc = load_scenario(sys.argv[1]); sc.simulation.stop = 0.05; sc.metrics = []\n"
+        "iso = isolating_factory('all'); seen = []\n"
+        "def make(n, i, f):\n"
+        "    s = iso(n, i, f); seen.append(Path(f'/proc/{s.pid}/cmdline').read_bytes()); return s\n"
+        "r = run(sc, sys.argv[2], slave_factory=make)\n"
+        "print(r.ok, len(seen), all(c == Path('/proc/self/cmdline').read_bytes() for c in seen))\n")
+    out = subprocess.run([sys.executable, "-c", script, str(s1_file), str(tmp_path / "out")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split()[-3:] == ["True", "5", "True"], out.stdout + out.stderr
