@@ -47,15 +47,19 @@ limit, the command is the shifted last accepted plan (or hover once it runs out)
 from __future__ import annotations
 
 import difflib
+import importlib.machinery
+import importlib.util
 import math
+import os
+import re
+import sys
 import time
+import types
 from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import osqp
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .errors import InputError, ParameterError
@@ -65,6 +69,8 @@ from .params import VehicleParams
 from .plant import omega_from_nu
 
 if TYPE_CHECKING:  # annotations only: the MPC evaluates whatever reference it is given
+    import scipy.sparse as sp
+
     from .reference import Reference
 
 __all__ = ["MODES", "Mpc", "MpcResult", "MpcSettings", "MpcStatus", "QpData"]
@@ -96,23 +102,191 @@ class MpcStatus(IntEnum):
     """A non-finite input (xhat, dhat or reference): safe command."""
 
 
-_OSQP_TO_STATUS = {
-    osqp.SolverStatus.OSQP_SOLVED: MpcStatus.SOLVED,
-    osqp.SolverStatus.OSQP_SOLVED_INACCURATE: MpcStatus.SOLVED_INACCURATE,
-    osqp.SolverStatus.OSQP_MAX_ITER_REACHED: MpcStatus.MAX_ITER,
-    osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED: MpcStatus.TIME_LIMIT,
-    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE: MpcStatus.INFEASIBLE,
-    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE: MpcStatus.INFEASIBLE,
-    osqp.SolverStatus.OSQP_DUAL_INFEASIBLE: MpcStatus.INFEASIBLE,
-    osqp.SolverStatus.OSQP_DUAL_INFEASIBLE_INACCURATE: MpcStatus.INFEASIBLE,
+_STATUS_OF = {
+    "OSQP_SOLVED": MpcStatus.SOLVED,
+    "OSQP_SOLVED_INACCURATE": MpcStatus.SOLVED_INACCURATE,
+    "OSQP_MAX_ITER_REACHED": MpcStatus.MAX_ITER,
+    "OSQP_TIME_LIMIT_REACHED": MpcStatus.TIME_LIMIT,
+    "OSQP_PRIMAL_INFEASIBLE": MpcStatus.INFEASIBLE,
+    "OSQP_PRIMAL_INFEASIBLE_INACCURATE": MpcStatus.INFEASIBLE,
+    "OSQP_DUAL_INFEASIBLE": MpcStatus.INFEASIBLE,
+    "OSQP_DUAL_INFEASIBLE_INACCURATE": MpcStatus.INFEASIBLE,
 }
-
+"""OSQP's status names (its ``osqp_status_type``) -> the MPC's status; any other status is a solver error."""
 
 _OSQP_INFTY = 1e30
 """OSQP's infinity (OSQP_INFTY): bounds beyond it are absent."""
 
 
-def _osqp_core(solver: osqp.OSQP) -> Any:
+# --------------------------------------------------------------------------- OSQP without its Python interface
+# The one workaround of the MPC for a dependency (issue 13): osqp's Python interface imports scipy.sparse and
+# jinja2 (~0.14 s of every run's start, scipy.sparse ~0.12 s of it) to hand its compiled module CSC arrays. For
+# the osqp versions of _DIRECT_OSQP the MPC drives that compiled module (osqp.ext_builtin) itself, with the same
+# arrays and settings as OSQP.setup passes it: the same solver, bit for bit. Any other version, another default
+# algebra (OSQP_ALGEBRA_BACKEND, osqp_mkl, osqp_cuda) or a missing module: osqp's interface, as before.
+
+_DIRECT_OSQP = ("1.1.",)
+"""Version prefixes of osqp whose compiled module is driven directly: its ``CSC(matrix)`` reads ``shape``,
+``indptr``, ``indices``, ``data`` and ``nnz`` and asks ``scipy.sparse.isspmatrix_csc(matrix)`` (osqp-python's
+``src/bindings.cpp``); ``OSQPSolver(P, q, A, l, u, m, n, settings)`` and ``update_rho`` are what
+``OSQP.setup`` calls."""
+
+
+class _Csc:
+    """A CSC matrix as OSQP takes it (``shape``, ``indptr``, ``indices``, ``data``, ``nnz``), without scipy."""
+
+    def __init__(self, data: Vec, indices: NDArray[np.int32], indptr: NDArray[np.int32],
+                 shape: tuple[int, int]) -> None:
+        self.data, self.indices, self.indptr, self.shape = data, indices, indptr, shape
+
+    @property
+    def nnz(self) -> int:
+        return int(self.indptr[-1])
+
+    def copy(self) -> _Csc:
+        return _Csc(self.data.copy(), self.indices.copy(), self.indptr.copy(), self.shape)
+
+    def columns(self) -> NDArray[np.int64]:
+        """The column of each stored entry."""
+        return np.repeat(np.arange(self.shape[1]), np.diff(self.indptr))
+
+    def triu(self) -> _Csc:
+        """The upper triangle (row <= column), entries in the same order (``scipy.sparse.triu(.., format='csc')``)."""
+        keep = self.indices <= self.columns()
+        indptr = np.zeros_like(self.indptr)
+        np.cumsum(np.bincount(self.columns()[keep], minlength=self.shape[1]), out=indptr[1:])
+        return _Csc(self.data[keep], self.indices[keep], indptr, self.shape)
+
+    def toarray(self) -> Vec:
+        dense = np.zeros(self.shape)
+        dense[self.indices, self.columns()] = self.data
+        return dense
+
+    def scipy(self) -> sp.csc_matrix:
+        """The same arrays as a ``scipy.sparse.csc_matrix`` (imports scipy.sparse)."""
+        import scipy.sparse as sparse
+
+        return sparse.csc_matrix((self.data, self.indices, self.indptr), shape=self.shape)
+
+    @classmethod
+    def from_triplets(cls, rows: NDArray[np.int64], cols: NDArray[np.int64], vals: Vec,
+                      shape: tuple[int, int]) -> _Csc:
+        """What ``scipy.sparse.csc_matrix((vals, (rows, cols)), shape)`` makes of triplets without duplicates:
+        entries by column, then row; int32 indices (the matrices of the MPC are far below 2**31 entries)."""
+        order = np.lexsort((rows, cols))
+        indptr = np.zeros(shape[1] + 1, dtype=np.int32)
+        np.cumsum(np.bincount(cols, minlength=shape[1]), out=indptr[1:])
+        return cls(np.asarray(vals, dtype=np.float64)[order], rows[order].astype(np.int32), indptr, shape)
+
+
+def _osqp_version() -> tuple[str | None, str | None]:
+    """(osqp's version, its package folder) read from its ``_version.py`` without importing osqp; Nones if absent."""
+    spec = importlib.util.find_spec("osqp")
+    folders = list(spec.submodule_search_locations or []) if spec is not None else []
+    for folder in folders:
+        try:
+            with open(os.path.join(folder, "_version.py"), encoding="utf-8") as f:
+                found = re.search(r"^__version__ = version = '([^']+)'", f.read(), re.MULTILINE)
+        except OSError:
+            continue
+        return (found.group(1) if found else None), folder
+    return None, None
+
+
+def _builtin_module(folder: str) -> Any:
+    """osqp's compiled builtin-algebra module, ``osqp.ext_builtin``, loaded from ``folder`` without the package's
+    ``__init__`` (registered under its name: a later ``import osqp`` uses this one)."""
+    name = "osqp.ext_builtin"
+    if name in sys.modules:
+        return sys.modules[name]
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        path = os.path.join(folder, "ext_builtin" + suffix)
+        if os.path.exists(path):
+            loader = importlib.machinery.ExtensionFileLoader(name, path)
+            spec = importlib.util.spec_from_file_location(name, path, loader=loader)
+            assert spec is not None
+            module = importlib.util.module_from_spec(spec)
+            loader.exec_module(module)
+            sys.modules[name] = module
+            return module
+    raise ImportError(f"no osqp.ext_builtin in {folder}")
+
+
+class _Osqp:
+    """How the MPC reaches OSQP: ``ext`` (the compiled module, driven directly) or ``interface`` (osqp's package;
+    always with ``direct=False``)."""
+
+    def __init__(self, direct: bool = True) -> None:
+        version, folder = _osqp_version()
+        self.ext: Any = None
+        self.interface: Any = None
+        others = os.environ.get("OSQP_ALGEBRA_BACKEND", "builtin") != "builtin" or any(
+            importlib.util.find_spec(m) is not None for m in ("osqp_mkl", "osqp_cuda"))
+        if direct and version is not None and folder is not None and version.startswith(_DIRECT_OSQP) and not others:
+            try:
+                self.ext = _builtin_module(folder)
+            except ImportError:
+                self.ext = None
+        if self.ext is None:
+            import osqp
+
+            self.interface = osqp
+        enum = self.ext.osqp_status_type if self.ext is not None else self.interface.SolverStatus
+        self.status = {int(getattr(enum, n)): st for n, st in _STATUS_OF.items()}
+        """OSQP's status value -> the MPC's status."""
+        self.major = int((version or self.interface.__version__).split(".")[0])
+
+    def matrix(self, m: _Csc) -> Any:
+        """``ext.CSC`` of ``m``: scipy.sparse's own matrix when scipy.sparse is imported, else a stand-in
+        ``scipy`` / ``scipy.sparse`` in ``sys.modules`` for the constructor's import and its one question."""
+        if "scipy.sparse" in sys.modules:
+            return self.ext.CSC(m.scipy())
+        stub = types.ModuleType("scipy.sparse")
+        stub.isspmatrix_csc = lambda a: a is m  # type: ignore[attr-defined]
+        added = [n for n in ("scipy", "scipy.sparse") if n not in sys.modules]
+        for n in added:
+            sys.modules[n] = stub if n == "scipy.sparse" else types.ModuleType(n)
+        try:
+            return self.ext.CSC(m)
+        finally:
+            for n in added:
+                sys.modules.pop(n, None)
+
+    def setup(self, P: _Csc, q: Vec, A: _Csc, l: Vec, u: Vec, settings: dict[str, Any]) -> tuple[Any, Any]:
+        """(osqp.OSQP or None, compiled solver or None) set up on the QP (P: its upper triangle), as ``OSQP.setup``
+        does: default settings, then ``settings``, the solver, then ``update_rho(rho)``."""
+        if self.ext is None:
+            solver = self.interface.OSQP()
+            solver.setup(P.scipy(), q, A.scipy(), l, u, **settings)
+            return solver, _osqp_core(solver, self.major)
+        ext = self.ext
+        options = ext.OSQPSettings()
+        ext.osqp_set_default_settings(options)
+        for key, value in settings.items():
+            if not hasattr(options, key):
+                raise ValueError(f"Unrecognized settings ['{key}']")
+            setattr(options, key, value)
+        clip = ext.OSQP_INFTY
+        core = ext.OSQPSolver(self.matrix(P), q.astype(np.float64), self.matrix(A),
+                              np.maximum(l, -clip).astype(np.float64), np.minimum(u, clip).astype(np.float64),
+                              A.shape[0], A.shape[1], options)
+        if "rho" in settings:
+            core.update_rho(settings["rho"])
+        return None, core
+
+
+_OSQP: _Osqp | None = None
+
+
+def _osqp() -> _Osqp:
+    """The process's way to OSQP (decided once)."""
+    global _OSQP
+    if _OSQP is None:
+        _OSQP = _Osqp()
+    return _OSQP
+
+
+def _osqp_core(solver: Any, major: int) -> Any:
     """The compiled solver behind an ``osqp.OSQP`` (osqp >= 1.0: its ``_solver``), or None.
 
     Per solve, the Python wrapper of osqp 1.x clips both bound vectors in ``update`` (and keeps copies for
@@ -122,7 +296,7 @@ def _osqp_core(solver: osqp.OSQP) -> Any:
     """
     core = getattr(solver, "_solver", None)
     needed = ("update_data_vec", "warm_start", "solve", "info", "solution")
-    if int(osqp.__version__.split(".")[0]) >= 1 and core is not None and all(hasattr(core, a) for a in needed):
+    if major >= 1 and core is not None and all(hasattr(core, a) for a in needed):
         return core
     return None
 
@@ -270,11 +444,22 @@ class MpcResult:
 
 @dataclass
 class QpData:
-    """The QP one structure holds: ½ z^T P z + q^T z, l <= A z <= u (scipy CSC, P full symmetric)."""
+    """A QP: ½ z^T P z + q^T z, l <= A z <= u (P full symmetric; :meth:`Mpc.qp_data`: scipy CSC matrices)."""
 
     P: sp.csc_matrix
     q: Vec
     A: sp.csc_matrix
+    l: Vec
+    u: Vec
+
+
+@dataclass
+class _Qp:
+    """The QP one structure holds, as :class:`QpData` with its matrices as :class:`_Csc` (no scipy)."""
+
+    P: _Csc
+    q: Vec
+    A: _Csc
     l: Vec
     u: Vec
 
@@ -302,18 +487,18 @@ class _Triplets:
         r, c = np.nonzero(np.ones_like(block) if dense else block)
         self.add(row0 + r, col0 + c, np.where(block[r, c] != 0.0, block[r, c], 0.0))
 
-    def csc(self, shape: tuple[int, int]) -> sp.csc_matrix:
+    def csc(self, shape: tuple[int, int]) -> _Csc:
         """The CSC matrix of the triplets (no position twice), indices sorted."""
-        r, c, v = (np.concatenate(x) for x in (self.rows, self.cols, self.vals))
-        return sp.csc_matrix((v, (r, c)), shape=shape)
+        return _Csc.from_triplets(np.concatenate(self.rows), np.concatenate(self.cols), np.concatenate(self.vals),
+                                  shape)
 
 
 class _Template:
     """P and A of one sparsity pattern, with where Ad, Bu S and the terminal cost sit in their data arrays."""
 
-    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, N: int, nxv: int, nuv: int) -> None:
+    def __init__(self, P: _Csc, A: _Csc, N: int, nxv: int, nuv: int) -> None:
         self.P, self.A = P.copy(), A.copy()
-        rows, cols = A.indices, np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
+        rows, cols = A.indices, A.columns()
         # dynamics rows of stage k >= 1: Ad in the columns of x_{k-1}, Bu S in those of w_{k-1}
         stage = rows // 12
         dyn = (rows < 12 * (N + 1)) & (stage >= 1)
@@ -321,12 +506,12 @@ class _Template:
         in_u = dyn & (cols >= nxv) & (cols < nxv + nuv) & ((cols - nxv) // 4 == stage - 1)
         self.a_idx, self.a_r, self.a_c = np.flatnonzero(in_x), rows[in_x] % 12, cols[in_x] % 12
         self.b_idx, self.b_r, self.b_c = np.flatnonzero(in_u), rows[in_u] % 12, (cols[in_u] - nxv) % 4
-        prow, pcol = P.indices, np.repeat(np.arange(P.shape[1]), np.diff(P.indptr))
+        prow, pcol = P.indices, P.columns()
         # terminal cost: the block of x_N
         term = (prow >= 12 * N) & (prow < nxv) & (pcol >= 12 * N) & (pcol < nxv)
         self.p_idx, self.p_r, self.p_c = np.flatnonzero(term), prow[term] - 12 * N, pcol[term] - 12 * N
 
-    def fill(self, Ad: Vec, BuS: Vec, P_term: Vec) -> tuple[sp.csc_matrix, sp.csc_matrix]:
+    def fill(self, Ad: Vec, BuS: Vec, P_term: Vec) -> tuple[_Csc, _Csc]:
         """Copies of P and A with these Ad, Bu S and terminal cost (same sparsity as the template's)."""
         P, A = self.P.copy(), self.A.copy()
         A.data[self.a_idx] = Ad[self.a_r, self.a_c]
@@ -379,7 +564,7 @@ class _Structure:
         P, A = self._matrices_from(templates, s)
         self.m = A.shape[0]
         q, l, u = self._vectors(params, s)
-        self.qp = QpData(P=P, q=q, A=A, l=l, u=u)
+        self.qp = _Qp(P=P, q=q, A=A, l=l, u=u)
         self._setup_solver(s)
         self.perm_z, self.perm_y = self._shift_permutations()
         self._target_maps(s)
@@ -388,7 +573,7 @@ class _Structure:
         self.last_y: Vec | None = None
 
     def _matrices_from(self, templates: dict[tuple[bytes, ...], _Template] | None,
-                       s: MpcSettings) -> tuple[sp.csc_matrix, sp.csc_matrix]:
+                       s: MpcSettings) -> tuple[_Csc, _Csc]:
         """P and A of :meth:`_matrices`, filled into a cached template of the same sparsity (about 50 times
         faster than building them: the 'steady' operating point makes a QP per quantised point)."""
         if templates is None:
@@ -402,8 +587,8 @@ class _Structure:
             return P, A
         return tpl.fill(self.Ad, BuS, self.P_term)
 
-    def _matrices(self, s: MpcSettings) -> tuple[sp.csc_matrix, sp.csc_matrix]:
-        """P (cost, full symmetric) and A (constraint rows of the module docstring), scipy CSC.
+    def _matrices(self, s: MpcSettings) -> tuple[_Csc, _Csc]:
+        """P (cost, full symmetric) and A (constraint rows of the module docstring), CSC (:class:`_Csc`).
 
         Built from (row, column, value) triplets of their blocks' non-zeros, then one conversion each
         (~0.5 ms; composing them with kron, block_diag and stacks took ~6 ms of the MPC's set-up, issue 13).
@@ -469,7 +654,7 @@ class _Structure:
 
     def _setup_solver(self, s: MpcSettings) -> None:
         """OSQP set up once on this QP (upper triangle of P), and its compiled core if available."""
-        self.solver = osqp.OSQP()
+        solver = _osqp()
         settings = dict(
             eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=int(s.max_iter), polishing=bool(s.polishing),
             warm_starting=True, verbose=False, rho=float(s.rho), alpha=float(s.alpha),
@@ -477,11 +662,10 @@ class _Structure:
         )
         if s.time_limit is not None:
             settings["time_limit"] = float(s.time_limit)
-        if int(osqp.__version__.split(".")[0]) >= 1:
+        if solver.major >= 1:
             settings["check_dualgap"] = bool(s.check_dualgap)
         qp = self.qp
-        self.solver.setup(sp.triu(qp.P, format="csc"), qp.q, qp.A, qp.l, qp.u, **settings)
-        self.core = _osqp_core(self.solver)
+        self.solver, self.core = solver.setup(qp.P.triu(), qp.q, qp.A, qp.l, qp.u, settings)
 
     def _target_maps(self, s: MpcSettings) -> None:
         """Linear maps from the stacked reference r_k = [pos_k, vel_k, acc_k] (12) and dhat to the QP's q.
@@ -666,7 +850,7 @@ class Mpc:
         # absent bounds are ±OSQP_INFTY in the solver's vectors, ±inf here
         l = np.where(d.l <= -_OSQP_INFTY, -np.inf, d.l)
         u = np.where(d.u >= _OSQP_INFTY, np.inf, d.u)
-        return QpData(P=d.P.copy(), q=d.q.copy(), A=d.A.copy(), l=l, u=u)
+        return QpData(P=d.P.scipy().copy(), q=d.q.copy(), A=d.A.scipy().copy(), l=l, u=u)
 
     # ------------------------------------------------------------------ targets
     def _fill_qp(self, st: _Structure, inp: Vec, preview: tuple[Vec, Vec, Vec] | None) -> Vec:
@@ -808,7 +992,7 @@ class Mpc:
             info = res.info
             z = None if res.x is None else np.array(res.x)
             y = None if res.y is None else np.array(res.y)
-        status = _OSQP_TO_STATUS.get(info.status_val, MpcStatus.SOLVER_ERROR)
+        status = _osqp().status.get(int(info.status_val), MpcStatus.SOLVER_ERROR)
         return status, int(info.iter), float(info.run_time), z, y
 
     def _command(self, dnu: Vec, plan: Vec, status: MpcStatus, iters: int, run_time: float, fallback: bool,
