@@ -63,6 +63,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SimulationFault
+from .manipulators import EventSchedule
 from .scenario import step_count
 from .slave import Slave, value_dtype
 from .system import System, Variable
@@ -105,8 +106,8 @@ class Termination:
 class _Node:
     """Per-component plan: index arrays, buffer views and the slave's bound methods (taken once)."""
 
-    __slots__ = ("get", "has_inputs", "inp", "m", "name", "obj_at", "obj_reads", "obj_src", "obj_writes", "reads",
-                 "set", "slave", "src", "step", "step_begin", "step_end", "take", "writes")
+    __slots__ = ("ahead", "get", "has_inputs", "inp", "m", "name", "obj_at", "obj_reads", "obj_src", "obj_writes",
+                 "reads", "set", "slave", "src", "step", "step_begin", "step_end", "take", "writes")
 
     def __init__(self, name: str, slave: Slave, m: int) -> None:
         self.name = name
@@ -129,6 +130,7 @@ class _Node:
         self.step_begin = getattr(slave, "step_begin", None)
         self.step_end = getattr(slave, "step_end", None)
         self.take: Callable[[], None] = _nothing
+        self.ahead = -1  # Gauss-Seidel: the base step whose step_begin is in flight (-1: none)
 
 
 class MasterAlgorithm:
@@ -353,9 +355,15 @@ class GaussSeidel(MasterAlgorithm):
     """Sequential master: components step in the direct-feedthrough order, each seeing fresh values.
 
     A component in another process with no connected input (a reference, a disturbance generator) has
-    nothing to wait for: its step begins with the base step and is awaited at its place in the order,
-    so that its process steps while the master waits for another one (on one CPU: one round trip's
-    context switches fewer). Its calls and their order are the same, and so are the results.
+    nothing to wait for. Its first step begins with the first base step; each later one begins a step
+    ahead, right after the master has read the outputs of the one before (:meth:`_begin_ahead`), and
+    is awaited at its place in the order. Its process thus steps while the master steps the others:
+    on the other CPU, where the placement policy moves such processes (``orchestration.placement``),
+    the master no longer waits for it at all. Its calls and their order are the same, and so are the
+    results. Where a scheduled set (an event) reaches it before a step, that step begins with its base
+    step, after the set. A run that ends before its stop time (a fault, an end request, an interrupt) may leave
+    such a component one step further than the last row recorded; the step is awaited and dropped
+    when the component closes.
     """
 
     name = "gauss-seidel"
@@ -363,6 +371,11 @@ class GaussSeidel(MasterAlgorithm):
     def __init__(self, system: System, slaves: Mapping[str, Slave], **kwargs: Any) -> None:
         super().__init__(system, slaves, **kwargs)
         self.early = [n for n in self.nodes if n.step_begin is not None and not n.has_inputs]
+        # the base steps before which a scheduled set reaches a component: its step is begun there, after the set
+        self._held: dict[str, set[int]] = {}
+        for k, events in EventSchedule(system.events, self.t0, self.h).by_step.items():
+            for ev in events:
+                self._held.setdefault(ev.ref.component, set()).add(k)
 
     def step(self, k: int) -> Termination | None:
         """One base step ``t_k -> t_{k+1}`` (see the module docstring for the exact semantics)."""
@@ -382,11 +395,15 @@ class GaussSeidel(MasterAlgorithm):
                     node.set()
                 if begun and node in begun:
                     ended = node.step_end()  # type: ignore[misc]
+                    node.ahead = -1
+                    node.get()
+                    if not ended:
+                        self._begin_ahead(node, k + m)
                 else:
                     ended = node.step(t, dt if m == 1 else self._span(node, k, t))
+                    node.get()
                 if ended:
                     end = self._terminated(node, end)
-                node.get()
         except SimulationFault:
             raise
         except Exception as exc:
@@ -394,16 +411,28 @@ class GaussSeidel(MasterAlgorithm):
         return end
 
     def _begin_early(self, k: int, t: float, dt: float) -> list[_Node]:
-        """Begin the steps of :attr:`early` due at ``k`` (no input to wait for: their processes step meanwhile)."""
+        """The steps of :attr:`early` due at ``k``: begun a step ahead, or now (no input to wait for)."""
         begun = []
         for node in self.early:
             m = node.m
             if m != 1 and k % m:
                 continue
-            self.current = node.name
-            node.step_begin(t, dt if m == 1 else self._span(node, k, t), False)  # type: ignore[misc]
+            if node.ahead != k:
+                self.current = node.name
+                node.step_begin(t, dt if m == 1 else self._span(node, k, t), False)  # type: ignore[misc]
+                node.ahead = k
             begun.append(node)
         return begun
+
+    def _begin_ahead(self, node: _Node, k: int) -> None:
+        """Begin ``node``'s step due at base step ``k`` (the outputs of its step before are read).
+
+        Not past the stop time, nor before a scheduled set on ``node`` (that step begins after the set)."""
+        held = self._held.get(node.name)
+        if k < self.n_steps and not (held and k in held):
+            t = self.t0 + k * self.h
+            node.step_begin(t, self._span(node, k, t), False, True)  # type: ignore[misc]
+            node.ahead = k
 
 
 class Jacobi(MasterAlgorithm):

@@ -437,6 +437,7 @@ class IsolatedSlave:
         self._seq = 0           # sequence number of the last command put in the control block
         self._steps = 0
         self._spread = False    # the placement policy moved the worker to another CPU: spin mode from the next step
+        self.ahead = False      # a Gauss-Seidel master begins its steps a base step ahead (no connected input)
         self._out = self._inp = self._shm_out = self._shm_in = np.empty(0)
         self._call3 = f"fmi{interface.fmi_version[0]}"
         self._step_call, self._get_call = f"{self._call3}DoStep", f"{self._call3}Get"  # named once, not per step
@@ -684,10 +685,13 @@ class IsolatedSlave:
         """The worker steps on another CPU than the master's (placement policy): begin its steps first."""
         return self._spin != 0
 
-    def step_begin(self, t: float, h: float, parallel: bool = True) -> None:
+    def step_begin(self, t: float, h: float, parallel: bool = True, ahead: bool = False) -> None:
         """Send the step (set, ``doStep``, get) and return at once: a master steps several workers in parallel
         (``parallel``: for the placement policy, a Jacobi master), or lets one step while it awaits another
-        (Gauss-Seidel: a component with no connected input)."""
+        (Gauss-Seidel: a component with no connected input; ``ahead``: begun a base step before its place,
+        so the placement policy may move the worker to another CPU, where it steps meanwhile)."""
+        if ahead:
+            self.ahead = True
         if self._spin == 2 and self._pending is None and self._deferred is None and self._dead is None \
                 and not self._closed:  # the usual step in spin mode, inline (as _begin and _command do it)
             q, d = self._q, self._d

@@ -163,6 +163,16 @@ def _heavy_processes(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[I
     return [(pid, by_pid[pid]) for pid in sorted(by_pid, key=load.__getitem__, reverse=True) if load[pid] > HEAVY_STEP]
 
 
+def _ahead_processes(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[IsolatedSlave]]]:
+    """The worker processes every FMU of which a Gauss-Seidel master steps a base step ahead (no connected input):
+    (pid, members). They can step on another CPU without the master ever waiting for them there."""
+    by_pid: dict[int, list[IsolatedSlave]] = {}
+    for m in members:
+        if m.pid is not None:
+            by_pid.setdefault(m.pid, []).append(m)
+    return [(pid, ms) for pid, ms in by_pid.items() if all(m.ahead for m in ms)]
+
+
 def _one_blas_thread() -> Any:
     """Limit the BLAS libraries loaded in the master to one thread (threadpoolctl): the limiter, or None.
 
@@ -248,18 +258,27 @@ class _Group:
         the probe (the CPUs' busy time from ``/proc/stat`` less the run's own processes' less than
         :data:`OTHER_BUSY_MAX` of a CPU): the worker processes whose steps took more than :data:`HEAVY_STEP`
         of CPU time on average (summed over the FMUs of a worker group), heaviest first, one per CPU of the
-        master's mask but its own. The
+        master's mask but its own. Under Gauss-Seidel, the same idle check: the worker processes whose FMUs
+        all step a base step ahead (no connected input: :class:`~orchestration.algorithm.GaussSeidel`) go to
+        one other CPU, where they sleep on their channel between steps (no spinning: nothing waits for
+        them there, and a spinning CPU beside the master's slows it). The
         master's BLAS libraries are then held to one thread (their spinning threads would take the
         CPU of the spinning worker).
         """
-        if self.probed or not self.parallel or self.saved is None or self.cpus is None \
-                or mode() == "one-cpu":
+        if self.probed or self.saved is None or self.cpus is None or mode() == "one-cpu":
+            return
+        ahead = _ahead_processes(self.members)
+        if not self.parallel and not ahead:
             return
         self.probed = True
         others = sorted(self.saved - self.cpus)
         if not others or _others_load(self.stat, _cpu_times(), self.ticks, self._ticks(), self.saved) > OTHER_BUSY_MAX:
             return
-        for cpu, (pid, members) in zip(others, _heavy_processes(self.members), strict=False):
+        if not self.parallel:  # Gauss-Seidel: the workers stepping a base step ahead, together on one other CPU
+            for pid, members in ahead:
+                if _set_affinity(pid, {others[0]}):
+                    self.spread_out.extend(members)
+        for cpu, (pid, members) in zip(others, _heavy_processes(self.members) if self.parallel else (), strict=False):
             if _set_affinity(pid, {cpu}):
                 for m in members:
                     m._spread = True

@@ -202,8 +202,9 @@ class _WatchApart(_Watch):
 def test_a_parallel_master_steps_the_heavy_worker_on_another_cpu_with_equal_results(
         s1_file: Path, algorithm: str, idle_machine: None, monkeypatch: pytest.MonkeyPatch) -> None:
     """Jacobi: after the probe the MPC's worker (the heaviest by far) runs on a CPU that is not the master's, in
-    spin mode, the others stay on the master's CPU; Gauss-Seidel, or ``UUV_COSIM_PLACEMENT=one-cpu``: all on one
-    CPU to the end. Results: bit for bit those of in-process hosting."""
+    spin mode, the others stay on the master's CPU; Gauss-Seidel: the reference's and the disturbance's workers
+    (no connected input: stepped a base step ahead) on one other CPU, not spinning, the others on the master's;
+    ``UUV_COSIM_PLACEMENT=one-cpu``: all on one CPU to the end. Results: bit for bit those of in-process hosting."""
     if algorithm.endswith("one-cpu"):
         monkeypatch.setenv(PLACEMENT_VARIABLE, "one-cpu")
         algorithm = "jacobi-one-cpu"
@@ -221,6 +222,13 @@ def test_a_parallel_master_steps_the_heavy_worker_on_another_cpu_with_equal_resu
     (master,) = masters
     assert len(master) == 1
     apart = {name for name, rows in after.items() if all(row[3] for row in rows)}
+    if algorithm == "gauss-seidel":  # the input-less FMUs' workers, stepping a base step ahead, sleep on one other CPU
+        assert apart == set()
+        moved = {name for name, rows in after.items() if all(worker != master for _, worker, _, _ in rows)}
+        assert moved == {"reference", "disturbance"}
+        assert len({frozenset(after[name][-1][1]) for name in moved}) == 1
+        assert all(worker == master for name, rows in after.items() if name not in moved for _, worker, _, _ in rows)
+        return
     if algorithm != "jacobi":
         assert apart == set()
         assert all(worker == master for rows in after.values() for _, worker, _, _ in rows)
@@ -326,3 +334,61 @@ def test_a_first_run_with_an_isolating_factory_still_forks_its_workers(s1_file: 
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split()[-3:] == ["True", "5", "True"], out.stdout + out.stderr
+
+
+# ---------------------------------------------------------------- Gauss-Seidel: input-less FMUs a base step ahead
+
+class _WatchBegins:
+    """A proxy of an isolated slave noting each step begun (t, h, begun ahead) and each value set by an event."""
+
+    def __init__(self, slave: Any, calls: dict[str, list]) -> None:
+        self._slave = slave
+        self._calls = calls.setdefault(slave.name, [])
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._slave, name)
+
+    def step_begin(self, t: float, h: float, parallel: bool = True, ahead: bool = False) -> None:
+        self._calls.append(("begin", t, h, ahead))
+        self._slave.step_begin(t, h, parallel, ahead)
+
+    def set_values(self, variables: Any, values: Any) -> None:
+        self._calls.append(("set", variables[0].name, values[0], False))
+        self._slave.set_values(variables, values)
+
+
+def _begins_run(sc: Any, isolate: Any) -> tuple[Any, dict[str, list]]:
+    calls: dict[str, list] = {}
+    iso = isolating_factory(isolate)
+    result = run(sc, slave_factory=lambda n, i, f: _WatchBegins(iso(n, i, f), calls))
+    assert live_workers() == []
+    return result, calls
+
+
+def test_gauss_seidel_begins_an_input_less_fmu_a_step_ahead_never_past_the_stop(s1_file: Path) -> None:
+    """The reference and the disturbance (no connected input) under Gauss-Seidel: the first step begun at its
+    place, every later one a base step ahead; one step begun per base step, each at the grid's t and h, none
+    from the stop time; results bit for bit those of in-process hosting."""
+    result, calls = _begins_run(_s1(s1_file, "gauss-seidel"), "all")
+    _assert_equal(run(_s1(s1_file, "gauss-seidel")), result)
+    n = round(STOP / 0.01)
+    assert {name for name, rows in calls.items() if rows} == {"reference", "disturbance"}  # the others: step()
+    for rows in (calls["reference"], calls["disturbance"]):
+        assert [ahead for _, _, _, ahead in rows] == [False] + [True] * (n - 1)
+        np.testing.assert_array_equal([t for _, t, _, _ in rows], result.time[:-1])
+        np.testing.assert_array_equal([t + h for _, t, h, _ in rows], result.time[1:])
+
+
+def test_a_step_begun_ahead_stops_at_a_fault(s1_file: Path, fault_controller: Path) -> None:
+    """A controller failing at t = 0.5 s under Gauss-Seidel, the reference and the disturbance isolated (begun a
+    base step ahead): they have been begun at most one step past the last row, and the fault is that of
+    in-process hosting. (A scheduled set on an FMU begun ahead: test_fault_containment's typed C FMUs, whose
+    input-less source receives an event at t = 0.5 s and must equal in-process hosting.)"""
+    sc = load_scenario(s1_file, replace={"controller": fault_controller}, algorithm="gauss-seidel",
+                       set_values={"controller.fault": "raise", "controller.fail_time": 0.5})
+    sc.simulation.stop, sc.metrics = STOP, []
+    faulty, calls = _begins_run(sc, ["reference", "disturbance"])
+    assert not faulty.ok and faulty.fault.component == "controller"
+    assert_same_fault(run(sc), faulty, "controller", 0.5, 50)
+    for rows in (calls["reference"], calls["disturbance"]):
+        assert max(t for _, t, _, _ in rows) <= faulty.time[-1] + 0.01 + 1e-12
