@@ -4,7 +4,8 @@ A round trip to a worker on the master's CPU is a local context switch (~3 µs o
 machine); to a worker on another CPU of a virtual machine it costs tens of µs. So from a run's
 first step the master's stepping thread and every worker share one CPU of the master's affinity
 mask (:class:`_Group`); under a parallel master (Jacobi) the heavy workers move to the other CPUs
-and spin. ``UUV_COSIM_PLACEMENT=off`` leaves every mask to the scheduler, ``one-cpu`` never moves a
+and spin; under Gauss-Seidel the workers of the FMUs stepped a base step ahead (no connected input)
+move to one other CPU and sleep between their steps. ``UUV_COSIM_PLACEMENT=off`` leaves every mask to the scheduler, ``one-cpu`` never moves a
 worker apart. docs/fault_containment.md, "Where the workers run", has the measurements.
 """
 
@@ -207,7 +208,8 @@ class _Group:
     context switch (~3 µs here); to one on another CPU of a virtual machine it costs tens of µs
     (the wake-up of an idle virtual CPU), more than any FMU of S1 but the MPC does in a step.
     Under a parallel master (Jacobi) :meth:`probe` then moves the heavy workers to the other
-    CPUs, where they spin instead of sleeping (docs/fault_containment.md, "Where the workers run").
+    CPUs, where they spin instead of sleeping (docs/fault_containment.md, "Where the workers run");
+    under Gauss-Seidel, the workers of the FMUs begun a base step ahead, sleeping.
 
     Nothing is done with one CPU in the mask, or with ``UUV_COSIM_PLACEMENT=off``. The master's
     mask is restored when the last isolated slave closes (sweeps and tests reuse the process);
