@@ -392,3 +392,23 @@ def test_a_step_begun_ahead_stops_at_a_fault(s1_file: Path, fault_controller: Pa
     assert_same_fault(run(sc), faulty, "controller", 0.5, 50)
     for rows in (calls["reference"], calls["disturbance"]):
         assert max(t for _, t, _, _ in rows) <= faulty.time[-1] + 0.01 + 1e-12
+
+
+def test_multi_rate_input_less_fmus_begun_ahead_equal_in_process(s1_file: Path) -> None:
+    """The reference at 3 base steps and the disturbance at 2, isolated, under Gauss-Seidel: each step begun a
+    step of its own ahead (at the grid's points k m, the last one shortened to the stop), results bit for bit
+    those of in-process hosting."""
+    def multi_rate() -> Any:
+        sc = _s1(s1_file, "gauss-seidel")
+        sc.components["reference"].step_multiple = 3
+        sc.components["disturbance"].step_multiple = 2
+        return sc
+
+    result, calls = _begins_run(multi_rate(), "all")
+    _assert_equal(run(multi_rate()), result)
+    n = round(STOP / 0.01)
+    for name, m in (("reference", 3), ("disturbance", 2)):
+        starts = [t for _, t, _, _ in calls[name]]
+        ends = [t + h for _, t, h, _ in calls[name]]
+        np.testing.assert_array_equal(starts, result.time[0:n:m])
+        np.testing.assert_array_equal(ends, [*result.time[m:n:m], result.time[n]])
