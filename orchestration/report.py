@@ -465,16 +465,23 @@ def _figure_html(fig: dict[str, Any], div_id: str) -> str:
             f'{dump(fig["layout"])}, {dump(_CONFIG)})}};</script></div>')
 
 
-def _plotlyjs() -> str:
-    """plotly.js as plotly ships it (``plotly.offline.get_plotlyjs``, read without importing plotly.io)."""
-    from importlib.resources import files
+def _plotlyjs() -> bytes:
+    """plotly.js as plotly ships it (``plotly.offline.get_plotlyjs``), UTF-8, read without importing plotly.
 
-    bundled = files("plotly") / "package_data" / "plotly.min.js"
-    if bundled.is_file():
-        return bundled.read_text(encoding="utf-8")
+    The file's bytes as they are (~5 MB, not all ASCII: decoding and re-encoding them cost ~15 ms and a page
+    string of 2-4 bytes per character ~20 ms more; issue 13); a file with a carriage return is read as text,
+    as ``get_plotlyjs`` reads it (universal newlines), so that the report's bytes are the same either way."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("plotly")  # a top-level package: found, not imported
+    for folder in (spec.submodule_search_locations or []) if spec is not None else []:
+        bundled = Path(folder) / "package_data" / "plotly.min.js"
+        if bundled.is_file():
+            data = bundled.read_bytes()
+            return data if b"\r" not in data else bundled.read_text(encoding="utf-8").encode("utf-8")
     from plotly.offline import get_plotlyjs
 
-    return get_plotlyjs()
+    return get_plotlyjs().encode("utf-8")
 
 
 def write_report(runs: Any, path: str | Path, *, title: str | None = None, max_points: int = MAX_POINTS) -> Path:
@@ -525,13 +532,16 @@ def write_report(runs: Any, path: str | Path, *, title: str | None = None, max_p
         text = html.escape(json.dumps(r.manifest, indent=2, default=str))
         body.append(f"<details{' open' if len(items) == 1 else ''}><summary>{html.escape(r.label)}</summary>"
                     f"<pre>{text}</pre></details>")
-    page = ("<!DOCTYPE html>\n<html lang=en><head><meta charset=utf-8>"
+    head = ("<!DOCTYPE html>\n<html lang=en><head><meta charset=utf-8>"
             f"<title>{html.escape(title or 'uuv-cosim report')}</title><style>{_CSS}</style>"
-            f"<script type=\"text/javascript\">{_plotlyjs()}</script></head><body>\n"
-            + "\n".join(body) + "\n</body></html>\n")
+            "<script type=\"text/javascript\">")
+    tail = "</script></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(page, encoding="utf-8")
+    with open(path, "wb") as f:  # UTF-8, plotly.js's bytes in the middle (as one string written as text before)
+        f.write(head.encode("utf-8"))
+        f.write(_plotlyjs())
+        f.write(tail.encode("utf-8"))
     return path
 
 
