@@ -1,6 +1,6 @@
 """Speed end to end (issue 13) and the master's cost with native FMUs (issue 11).
 
-Usage: python bench/bench_speed.py [--repeats R] [--sweep-runs N] [--no-write]
+Usage: python bench/bench_speed.py [--repeats R] [--sweep-runs N] [--no-write] [--quick | --timeline]
 
 Everything in one sitting, each measurement taken R times round robin over the paths compared,
 medians reported (min-max in brackets where it helps). Commands run as a user runs them: a fresh
@@ -391,6 +391,81 @@ def native_section(samples: dict, n_signals: int, stop: float, repeats: int) -> 
     ])
 
 
+TIMELINE_PROBE = r"""
+import os, sys, time
+def mark(label):
+    os.write(2, f"TIMELINE {label} {time.time():.6f}\n".encode())
+mark("interpreter")
+from orchestration import cli, execution, observers, plot_worker, report
+mark("imports")
+def wrap(owner, name, label, before=None):
+    fn = getattr(owner, name)
+    def timed(*args, **kwargs):
+        if before:
+            mark(before)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            mark(label)
+    setattr(owner, name, timed)
+wrap(cli, "load_any", "scenario loaded")
+wrap(cli, "build_system", "system built")
+make_algorithm = execution.make_algorithm
+def planned(*args, **kwargs):
+    mark("FMUs instantiated")
+    alg = make_algorithm(*args, **kwargs)
+    wrap(alg, "initialize", "FMUs initialised")
+    return alg
+execution.make_algorithm = planned
+wrap(execution.Execution, "_loop", "loop end", before="first step")
+wrap(observers.Recorder, "write_csv", "CSV written")
+wrap(execution.Execution, "_results", "metrics and manifest written")
+wrap(report, "write_report", "report.html written")
+wrap(plot_worker.PlotWorker, "wait", "figures received")
+wrap(cli, "main", "command done")
+exit_process = cli.exit_process
+def leave(*args, **kwargs):
+    mark("guard's exit" if cli.guard.guarding() else "run's exit")
+    exit_process(*args, **kwargs)
+cli.exit_process = leave
+sys.argv = ["uuv-cosim", *sys.argv[1:]]
+cli.entry()
+"""
+
+
+def bench_timeline(tmp: Path, repeats: int) -> dict[str, list[dict[str, float]]]:
+    """Where the whole command's wall time goes: s from the process's start to each phase (TIMELINE_PROBE, the
+    last-seen mark of each label) and to its exit, for the default command and --no-plots, round robin."""
+    def one(args: Sequence[str], out: Path) -> dict[str, float]:
+        start = time.time()
+        proc = subprocess.run([sys.executable, "-c", TIMELINE_PROBE, "run", str(S1), *args, "--out", str(out),
+                               "--overwrite", "--no-progress"], cwd=ROOT, env=ENV, capture_output=True, text=True)
+        end = time.time() - start
+        if proc.returncode != 0:
+            raise RuntimeError(f"timeline probe failed ({proc.returncode}): {proc.stderr[-2000:]}")
+        marks = {}
+        for line in proc.stderr.splitlines():
+            if line.startswith("TIMELINE "):
+                label, stamp = line[9:].rsplit(" ", 1)
+                marks[label] = float(stamp) - start
+        return {**marks, "exit": end}
+
+    return round_robin({"default": lambda: one([], tmp / "tl-default"),
+                        "no-plots": lambda: one(["--no-plots"], tmp / "tl-noplots")}, repeats)
+
+
+def print_timeline(samples: dict[str, list[dict[str, float]]]) -> None:
+    """Median s from the process's start to each phase (and the step from the phase before), per mode."""
+    for mode, runs in samples.items():
+        labels = sorted({k for r in runs for k in r}, key=lambda k: med([r[k] for r in runs if k in r]))
+        print(f"{mode} (median of {len(runs)}):")
+        previous = 0.0
+        for label in labels:
+            at = med([r[label] for r in runs if label in r])
+            print(f"  {at:6.3f} s  (+{at - previous:5.3f})  {label}")
+            previous = at
+
+
 def quick(repeats: int, load: str) -> int:
     """The rows of the command-line and in-process measures, printed (a check between full runs)."""
     with tempfile.TemporaryDirectory(prefix="bench-speed-") as d:
@@ -415,10 +490,18 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--no-write", action="store_true", help="print the sections, leave docs/benchmarks.md")
     parser.add_argument("--quick", action="store_true",
                         help="only the command-line and in-process S1 rows, printed (docs/benchmarks.md left as is)")
+    parser.add_argument("--timeline", action="store_true",
+                        help="only the timeline of S1's command (default and --no-plots), printed")
     args = parser.parse_args(argv)
     load = load_average()
     if args.quick:
         return quick(args.repeats, load)
+    if args.timeline:
+        with tempfile.TemporaryDirectory(prefix="bench-timeline-") as d:
+            samples = bench_timeline(Path(d), args.repeats)
+        print(f"load average {load} at the start, {load_average()} at the end")
+        print_timeline(samples)
+        return 0
     with tempfile.TemporaryDirectory(prefix="bench-speed-") as d:
         tmp = Path(d)
         cli = bench_cli(tmp, args.repeats)
