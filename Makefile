@@ -38,7 +38,7 @@ $(BUILD)/.stamp: $(INSTALLED) $(KERNEL) $(FMU_SOURCES)
 # Build every FMU into fmus/build/ with pythonfmu (each bundles the components code it needs), their FMI 3.0
 # versions into fmus/build/fmi3/ with pythonfmu3 (docs/fmi3.md), and the C plant FMUs UUVPlantC (FMI 2.0) and
 # UUVPlantC3 (FMI 3.0) with gcc.
-fmus: $(BUILD)/.stamp
+fmus: setup $(BUILD)/.stamp
 
 # The main job: S1 (ESO + MPC) through the five FMUs; CSV, manifest, metrics and figures in results/s1/.
 demo: fmus
