@@ -46,6 +46,7 @@ limit, the command is the shifted last accepted plan (or hover once it runs out)
 
 from __future__ import annotations
 
+import _imp
 import difflib
 import importlib.machinery
 import importlib.util
@@ -243,14 +244,16 @@ class _Osqp:
             return self.ext.CSC(m.scipy())
         stub = types.ModuleType("scipy.sparse")
         stub.isspmatrix_csc = lambda a: a is m  # type: ignore[attr-defined]
+        _imp.acquire_lock()  # no other thread imports meanwhile (and meets the stand-ins)
         added = [n for n in ("scipy", "scipy.sparse") if n not in sys.modules]
-        for n in added:
-            sys.modules[n] = stub if n == "scipy.sparse" else types.ModuleType(n)
         try:
+            for n in added:
+                sys.modules[n] = stub if n == "scipy.sparse" else types.ModuleType(n)
             return self.ext.CSC(m)
         finally:
             for n in added:
                 sys.modules.pop(n, None)
+            _imp.release_lock()
 
     def setup(self, P: _Csc, q: Vec, A: _Csc, l: Vec, u: Vec, settings: dict[str, Any]) -> tuple[Any, Any]:
         """(osqp.OSQP or None, compiled solver or None) set up on the QP (P: its upper triangle), as ``OSQP.setup``
