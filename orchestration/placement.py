@@ -5,8 +5,9 @@ machine); to a worker on another CPU of a virtual machine it costs tens of µs. 
 first step the master's stepping thread and every worker share one CPU of the master's affinity
 mask (:class:`_Group`); under a parallel master (Jacobi) the heavy workers move to the other CPUs
 and spin; under Gauss-Seidel the workers of the FMUs stepped a base step ahead (no connected input)
-move to one other CPU and sleep between their steps. ``UUV_COSIM_PLACEMENT=off`` leaves every mask to the scheduler, ``one-cpu`` never moves a
-worker apart. docs/fault_containment.md, "Where the workers run", has the measurements.
+move to one other CPU and sleep between their steps. ``UUV_COSIM_PLACEMENT=off`` leaves every mask
+to the scheduler, ``one-cpu`` never moves a worker apart. docs/fault_containment.md, "Where the workers
+run", has the measurements.
 """
 
 from __future__ import annotations
