@@ -37,7 +37,7 @@ from typing import Any
 
 # compare, osp, plots, preflight, report, ssp and sweep are imported by the commands that use them (issue 13:
 # a run's start-up pays only for what it runs)
-from . import checks, guard, isolation, outdir, plot_worker, realtime, signals
+from . import checks, guard, isolation, observers, outdir, plot_worker, realtime, signals
 from .errors import ScenarioError, ScenarioWarning
 from .interface import binary_name, load_interface
 from .names import compress_names
@@ -124,20 +124,22 @@ def _add_run(sub: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from .results_io import parse_formats
+    from .results_io import parse_formats, row_writer
 
     try:
         formats = parse_formats(args.format)
     except ValueError as exc:
         raise ScenarioError(str(exc), variable="--format") from exc
     # the figures are drawn in a process of their own, forked before any FMU is loaded: it imports matplotlib
-    # while the run goes on and draws while the signals, metrics, manifest and report are written (issue 13)
-    with plot_worker.started(enabled=not args.no_plots) as figures:
-        return _run_with(args, formats, figures)
+    # while the run goes on and draws while the signals, metrics, manifest and report are written (issue 13);
+    # without figures, a process of its own imports pyarrow meanwhile and appends the CSV's last rows
+    with plot_worker.started(enabled=not args.no_plots) as figures, row_writer(enabled=args.no_plots) as rows:
+        return _run_with(args, formats, figures, rows)
 
 
-def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any) -> int:
-    """``run`` with its plotting process ``figures`` (None: figures drawn here, or none)."""
+def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, rows: Any = None) -> int:
+    """``run`` with its plotting process ``figures`` (None: figures drawn here, or none) and its CSV's row
+    writer ``rows`` (:class:`~orchestration.results_io.RowWriter`; None: the rows written here)."""
     sc = load_any(args.scenario, args.variant, set_values=dict(parse_assignment(s) for s in args.set),
                   replace=_replacements(args.replace), step=args.step, stop=args.stop, seed=args.seed,
                   **_loop_overrides(args))
@@ -152,8 +154,12 @@ def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any) ->
             figures.close()
             figures = None
         checks.check_disk(system.n_steps, len(system.recorded), out)
-        result = _execute(system, out, progress=False if args.no_progress else None, pacer=pacer,
-                          formats=formats, plots=not args.no_plots, figures=figures)
+        with observers.hand_rows_to(rows):
+            result = _execute(system, out, progress=False if args.no_progress else None, pacer=pacer,
+                              formats=formats, plots=not args.no_plots, figures=figures)
+        if rows is not None and (unwritten := rows.wait()) is not None:
+            print(f"error: {Path(out) / 'signals.csv'}: {unwritten}", file=sys.stderr)
+            return EXIT_FAULT
         print(f"{sc.name}: {result.status}, {result.steps_done}/{result.n_steps} steps "
               f"({system.algorithm}, h={system.h:g} s) in {result.wall_time:.3g} s -> {out}")
         if not args.no_plots:

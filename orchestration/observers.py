@@ -20,6 +20,7 @@ status and the wall time.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
@@ -28,7 +29,7 @@ import platform
 import re
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -38,8 +39,8 @@ import numpy as np
 from .results_io import header_line
 from .system import Ref, System
 
-__all__ = ["Recorder", "StreamingRecorder", "build_manifest", "file_sha256", "make_recorder", "platform_prefetched",
-           "prefetch_platform", "write_json"]
+__all__ = ["Recorder", "StreamingRecorder", "build_manifest", "file_sha256", "hand_rows_to", "make_recorder",
+           "platform_prefetched", "prefetch_platform", "write_json"]
 
 
 class Recorder:
@@ -146,11 +147,37 @@ class Recorder:
             self._sink.flush()
 
     def finish(self) -> None:
-        """Flush and close the streamed CSV."""
+        """Flush and close the streamed CSV (the rows not yet written handed to the command's
+        :class:`~orchestration.results_io.RowWriter` when one is set: :func:`hand_rows_to`)."""
         if self._sink is not None:
-            self.flush()
+            if not self._hand_off():
+                self.flush()
             self._sink.close()
             self._sink = None
+
+    def _hand_off(self) -> bool:
+        """Send the rows not yet in the streamed CSV to the row writer of :func:`hand_rows_to`; False if none
+        is set or it cannot take them (the caller then writes them)."""
+        writer, path = _ROW_WRITER, self.csv_path
+        if writer is None or path is None or self.rows <= self.flushed:
+            return False
+        a, b = self.flushed, self.rows
+        self._sink.flush()
+        size = os.path.getsize(path)
+        times, columns = self.times(a, b), list(self._columns(a, b).values())
+
+        def in_process() -> None:  # the worker failed: these rows written here, over what it may have appended
+            from .results_io import format_rows
+
+            with open(path, "r+b") as f:
+                f.truncate(size)
+                f.seek(size)
+                f.write(format_rows(times, columns))
+
+        if not writer.hand_off(path, times, columns, in_process):
+            return False
+        self.flushed = b
+        return True
 
     def _write_rows(self, f: Any, a: int, b: int, offset: int = 0) -> None:
         """Rows ``a..b-1`` as CSV text (:func:`orchestration.results_io.write_rows`: pyarrow's writer; reals in
@@ -238,6 +265,22 @@ class StreamingRecorder(Recorder):
         self.finish()
         data = self._map if self._map is not None else np.empty((0, len(self._num)))
         return {self.names[i]: data[:, j].view(self.dtypes[i]) for j, i in enumerate(self._num)}
+
+
+_ROW_WRITER: Any = None
+
+
+@contextlib.contextmanager
+def hand_rows_to(writer: Any) -> Iterator[None]:
+    """While in the block, a streamed CSV's rows not yet written when its recorder finishes go to ``writer``
+    (a :class:`~orchestration.results_io.RowWriter`, or None: written in this process); the command line's
+    ``run --no-plots``. The caller then waits for the writer (:meth:`~orchestration.results_io.RowWriter.wait`)."""
+    global _ROW_WRITER
+    previous, _ROW_WRITER = _ROW_WRITER, writer
+    try:
+        yield
+    finally:
+        _ROW_WRITER = previous
 
 
 def make_recorder(refs: Sequence[Ref], index: np.ndarray, n_steps: int, t0: float, h: float, *,

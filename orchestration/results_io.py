@@ -22,17 +22,19 @@ The units sidecar ``signals.units.json`` is written next to them in both cases.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
-from collections.abc import Mapping, Sequence
+import os
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["FORMATS", "format_rows", "header_line", "parse_formats", "write_csv", "write_parquet", "write_rows",
-           "write_signals"]
+__all__ = ["FORMATS", "RowWriter", "format_rows", "header_line", "parse_formats", "row_writer", "start_row_writer",
+           "write_csv", "write_parquet", "write_rows", "write_signals"]
 
 FORMATS = ("csv", "parquet")
 """Result formats a user may ask for; CSV is always written (reports and tools read it)."""
@@ -157,3 +159,163 @@ def write_signals(recorder: Any, folder: str | Path, formats: Sequence[str] = ("
     if "parquet" in parse_formats(formats):
         files.append(write_parquet(folder / f"{stem}.parquet", time, columns, recorder.units))
     return files
+
+
+# --------------------------------------------------------------------------- the CSV's last rows in a side process
+
+class RowWriter:
+    """A process of its own that appends a streamed CSV's last rows (``uuv-cosim run --no-plots``, issue 13).
+
+    Forked by :func:`row_writer` at the command's start (a small process then, as the plotting process of
+    :mod:`orchestration.plot_worker`), it imports pyarrow at once, on the other core, and waits. A run shorter
+    than the recorder's flush interval writes all its rows when its loop ends: :meth:`hand_off` sends them
+    (pickled through a pipe, ~1.7 MB for S1) and returns, the run writes its metrics and manifest, and
+    :meth:`wait` collects the outcome; the rows are the bytes :func:`format_rows` makes in the run's process,
+    appended to the same file. A worker that died, or failed to write, is replaced by ``fallback()`` (the
+    rows written in the run's process, over whatever the worker appended). Dies with the command
+    (``PR_SET_PDEATHSIG``), ignores SIGINT, leaves with ``os._exit`` and is always reaped by :meth:`close`.
+    """
+
+    def __init__(self, pid: int, jobs_fd: int, reply_fd: int) -> None:
+        self.pid = pid
+        self._jobs_fd: int | None = jobs_fd
+        self._reply_fd: int | None = reply_fd
+        self._fallback: Any = None
+        self._reaped = False
+
+    def hand_off(self, path: str | Path, time: np.ndarray, columns: Sequence[np.ndarray], fallback: Any) -> bool:
+        """Send the rows to append to ``path``; False (nothing sent) when the worker is gone or already used."""
+        from .plot_worker import _send
+
+        fd, self._jobs_fd = self._jobs_fd, None
+        if fd is None:
+            return False
+        try:
+            _send(fd, (str(path), np.asarray(time), [np.ascontiguousarray(c) for c in columns]))
+        except OSError:
+            return False
+        finally:
+            os.close(fd)
+        self._fallback = fallback
+        return True
+
+    def wait(self, timeout: float = 120.0) -> str | None:
+        """After :meth:`hand_off`: None when the rows are written (by the worker, else by ``fallback``), or the
+        one-line reason why they could not be."""
+        import pickle
+        import select
+
+        from .plot_worker import _read_all
+
+        fallback, self._fallback = self._fallback, None
+        if fallback is None:
+            return None
+        fd, self._reply_fd = self._reply_fd, None
+        outcome = None
+        if fd is not None:
+            try:
+                while True:
+                    try:
+                        ready = select.select([fd], [], [], timeout)[0]
+                        break
+                    except InterruptedError:
+                        continue
+                data = _read_all(fd) if ready else b""
+                outcome = pickle.loads(data) if data else None
+            finally:
+                os.close(fd)
+        self.close()
+        if outcome == "ok":
+            return None
+        try:
+            fallback()
+        except Exception as exc:
+            return f"cannot write the signals' last rows: {type(exc).__name__}: {exc}"
+        return None
+
+    def close(self) -> None:
+        """End the worker (killed if still writing) and reap it; idempotent."""
+        import signal
+
+        for name in ("_jobs_fd", "_reply_fd"):
+            fd = getattr(self, name)
+            if fd is not None:
+                setattr(self, name, None)
+                os.close(fd)
+        if not self._reaped:
+            self._reaped = True
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signal.SIGKILL)
+            while True:
+                try:
+                    os.waitpid(self.pid, 0)
+                    break
+                except InterruptedError:
+                    continue
+                except ChildProcessError:
+                    break
+
+
+def _serve_rows(jobs_fd: int, reply_fd: int) -> None:
+    """The worker: import pyarrow, append the one batch of rows it is sent, reply ``"ok"``."""
+    import pickle
+    import signal
+
+    from .isolation_worker import _die_with_parent
+    from .plot_worker import _receive, _write_all
+    from .signals import FORWARDED_SIGINT
+
+    for s in (signal.SIGINT, FORWARDED_SIGINT):
+        signal.signal(s, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent()
+    import pyarrow.csv  # noqa: F401  (now: the run's process is loading its FMUs on the other core)
+
+    message = _receive(jobs_fd)
+    if message is None:
+        return
+    path, time, columns = message
+    data = format_rows(time, columns)
+    with open(path, "ab") as f:
+        f.write(data)
+    _write_all(reply_fd, pickle.dumps("ok"))
+
+
+def start_row_writer() -> RowWriter | None:
+    """Fork the :class:`RowWriter` (None where ``fork`` is missing)."""
+    import sys
+
+    from .plot_worker import _enlarge
+
+    if not hasattr(os, "fork"):
+        return None
+    jobs_r, jobs_w = os.pipe()
+    reply_r, reply_w = os.pipe()
+    _enlarge(jobs_w)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # the worker: never returns into the command
+        status = 0
+        try:
+            os.close(jobs_w)
+            os.close(reply_r)
+            _serve_rows(jobs_r, reply_w)
+        except BaseException:
+            status = 4
+        finally:
+            os._exit(status)
+    os.close(jobs_r)
+    os.close(reply_w)
+    return RowWriter(pid, jobs_w, reply_r)
+
+
+@contextlib.contextmanager
+def row_writer(enabled: bool = True) -> Iterator[RowWriter | None]:
+    """A :class:`RowWriter` (None when not ``enabled`` or without ``fork``), closed and reaped on exit."""
+    writer = start_row_writer() if enabled else None
+    try:
+        yield writer
+    finally:
+        if writer is not None:
+            writer.close()
