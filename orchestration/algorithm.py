@@ -106,8 +106,8 @@ class Termination:
 class _Node:
     """Per-component plan: index arrays, buffer views and the slave's bound methods (taken once)."""
 
-    __slots__ = ("ahead", "get", "has_inputs", "inp", "lead", "m", "name", "obj_at", "obj_reads", "obj_src",
-                 "obj_writes", "reads", "set", "slave", "src", "step", "step_begin", "step_end", "take", "writes")
+    __slots__ = ("ahead", "get", "has_inputs", "inp", "m", "name", "obj_at", "obj_reads", "obj_src", "obj_writes",
+                 "reads", "set", "slave", "src", "step", "step_begin", "step_end", "take", "writes")
 
     def __init__(self, name: str, slave: Slave, m: int) -> None:
         self.name = name
@@ -130,8 +130,7 @@ class _Node:
         self.step_begin = getattr(slave, "step_begin", None)
         self.step_end = getattr(slave, "step_end", None)
         self.take: Callable[[], None] = _nothing
-        self.ahead = -1  # the base step whose step was begun ahead and is in flight (-1: none)
-        self.lead = False  # in another process with no connected input: its steps are begun a base step ahead
+        self.ahead = -1  # Gauss-Seidel: the base step whose step_begin is in flight (-1: none)
 
 
 class MasterAlgorithm:
@@ -187,15 +186,6 @@ class MasterAlgorithm:
         self.uniform = self.max_multiple == 1
         # slaves in other processes start their steps before any is awaited (Jacobi)
         self.parallel = any(n.step_begin is not None for n in self.nodes)
-        # slaves in other processes with no connected input: begun a base step ahead (_begin_ahead)
-        self.early = [n for n in self.nodes if n.step_begin is not None and not n.has_inputs]
-        for node in self.early:
-            node.lead = True
-        # the base steps before which a scheduled set reaches a component: its step is begun there, after the set
-        self._held: dict[str, set[int]] = {}
-        for k, events in EventSchedule(system.events, self.t0, self.h).by_step.items():
-            for ev in events:
-                self._held.setdefault(ev.ref.component, set()).add(k)
         self.current: str | None = None
 
     @staticmethod
@@ -356,16 +346,6 @@ class MasterAlgorithm:
         """Advance every component due at base step ``k`` from ``t_k`` to its next point."""
         raise NotImplementedError
 
-    def _begin_ahead(self, node: _Node, k: int) -> None:
-        """Begin ``node``'s step due at base step ``k`` (the outputs of its step before are read).
-
-        Not past the stop time, nor before a scheduled set on ``node`` (that step begins after the set)."""
-        held = self._held.get(node.name)
-        if k < self.n_steps and not (held and k in held):
-            t = self.t0 + k * self.h
-            node.step_begin(t, self._span(node, k, t), False, True)  # type: ignore[misc]
-            node.ahead = k
-
     def _wrap(self, exc: Exception, k: int) -> SimulationFault:
         return SimulationFault(f"component '{self.current}': {type(exc).__name__}: {exc} at t={self.time(k):.9g} s",
                                component=self.current, time=self.time(k))
@@ -387,6 +367,15 @@ class GaussSeidel(MasterAlgorithm):
     """
 
     name = "gauss-seidel"
+
+    def __init__(self, system: System, slaves: Mapping[str, Slave], **kwargs: Any) -> None:
+        super().__init__(system, slaves, **kwargs)
+        self.early = [n for n in self.nodes if n.step_begin is not None and not n.has_inputs]
+        # the base steps before which a scheduled set reaches a component: its step is begun there, after the set
+        self._held: dict[str, set[int]] = {}
+        for k, events in EventSchedule(system.events, self.t0, self.h).by_step.items():
+            for ev in events:
+                self._held.setdefault(ev.ref.component, set()).add(k)
 
     def step(self, k: int) -> Termination | None:
         """One base step ``t_k -> t_{k+1}`` (see the module docstring for the exact semantics)."""
@@ -435,13 +424,19 @@ class GaussSeidel(MasterAlgorithm):
             begun.append(node)
         return begun
 
+    def _begin_ahead(self, node: _Node, k: int) -> None:
+        """Begin ``node``'s step due at base step ``k`` (the outputs of its step before are read).
+
+        Not past the stop time, nor before a scheduled set on ``node`` (that step begins after the set)."""
+        held = self._held.get(node.name)
+        if k < self.n_steps and not (held and k in held):
+            t = self.t0 + k * self.h
+            node.step_begin(t, self._span(node, k, t), False, True)  # type: ignore[misc]
+            node.ahead = k
+
 
 class Jacobi(MasterAlgorithm):
-    """Parallel master: every due component receives the values of the previous point, then all step.
-
-    A component in another process with no connected input is begun a base step ahead, as under
-    :class:`GaussSeidel` (the same rules), so that its process steps on another CPU meanwhile.
-    """
+    """Parallel master: every due component receives the values of the previous point, then all step."""
 
     name = "jacobi"
 
@@ -470,8 +465,7 @@ class Jacobi(MasterAlgorithm):
             ended: list[Any] = [None] * len(due)
             for first in (True, False):  # the slaves stepping on another CPU begin first: they run meanwhile
                 for i, node in enumerate(due):
-                    if (node.step_begin is not None and getattr(node.slave, "apart", False)) is first \
-                            and node.ahead != k:
+                    if (node.step_begin is not None and getattr(node.slave, "apart", False)) is first:
                         self.current = node.name
                         h = dt if node.m == 1 else self._span(node, k, t)
                         ended[i] = node.step(t, h) if node.step_begin is None else node.step_begin(t, h)
@@ -482,10 +476,6 @@ class Jacobi(MasterAlgorithm):
                 if e:
                     end = self._terminated(node, end)
                 node.get()
-                if node.lead:
-                    node.ahead = -1
-                    if not e:
-                        self._begin_ahead(node, k + node.m)
         except SimulationFault:
             raise
         except Exception as exc:

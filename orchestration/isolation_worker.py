@@ -22,8 +22,7 @@ The value buffer is shared memory (a ``memfd``): a control block of :data:`CTL_B
 write the shared pages in place. Spin mode (asked by the master with :data:`SPIN_AFTER` on a step,
 when the placement policy has moved the worker to a CPU of its own): the master writes a step's
 ``dirty, t, h`` into the control block and then its sequence number; the worker, which watches
-that number for :data:`WORKER_SPIN` s after each command (yielding the CPU at each look: a process
-that sleeps between its steps on that CPU runs at once when woken), steps and writes the reply (status, end
+that number for :data:`WORKER_SPIN` s after each command, steps and writes the reply (status, end
 request, time, then the reply's number); a failure's description still travels on the channel.
 Whichever side sleeps on the channel says so in the block and the other sends :data:`WAKE`; as
 "I sleep" and "a command is there" can pass each other (x86 orders a store before a later load
@@ -285,10 +284,10 @@ class _Worker:
                 while msg == WAKE:
                     msg = conn.recv()
                 return msg
-            clock, pause = time.perf_counter, os.sched_yield
+            clock = time.perf_counter
             until = clock() + WORKER_SPIN
             while q[C_SEQ] == self.done and clock() < until:
-                pause()  # the CPU to a woken process at once (one sleeping between its steps here)
+                pass
             if q[C_SEQ] != self.done:
                 continue
             q[W_ASLEEP] = 1
@@ -464,8 +463,6 @@ class _Host:
                 until = clock() + WORKER_SPIN
             elif clock() >= until:
                 return False
-            else:
-                os.sched_yield()  # as _Worker.next_command
 
     def _adopt(self) -> None:
         """The next message of the host channel: a component's socket, or the end (no more components)."""

@@ -261,10 +261,10 @@ class _Group:
         the probe (the CPUs' busy time from ``/proc/stat`` less the run's own processes' less than
         :data:`OTHER_BUSY_MAX` of a CPU): the worker processes whose steps took more than :data:`HEAVY_STEP`
         of CPU time on average (summed over the FMUs of a worker group), heaviest first, one per CPU of the
-        master's mask but its own. Under either master, the same idle check: the worker processes whose FMUs
-        all step a base step ahead (no connected input: :meth:`~orchestration.algorithm.MasterAlgorithm._begin_ahead`)
-        go to one other CPU, where they sleep on their channel between steps (no spinning: nothing waits for
-        them there, and a spinning CPU beside the master's slows it; a spinning worker there yields to them). The
+        master's mask but its own. Under Gauss-Seidel, the same idle check: the worker processes whose FMUs
+        all step a base step ahead (no connected input: :class:`~orchestration.algorithm.GaussSeidel`) go to
+        one other CPU, where they sleep on their channel between steps (no spinning: nothing waits for
+        them there, and a spinning CPU beside the master's slows it). The
         master's BLAS libraries are then held to one thread (their spinning threads would take the
         CPU of the spinning worker).
         """
@@ -277,11 +277,11 @@ class _Group:
         others = sorted(self.saved - self.cpus)
         if not others or _others_load(self.stat, _cpu_times(), self.ticks, self._ticks(), self.saved) > OTHER_BUSY_MAX:
             return
-        for pid, members in ahead:  # the workers stepping a base step ahead, together on one other CPU, sleeping
-            if _set_affinity(pid, {others[0]}):
-                self.spread_out.extend(members)
-        heavy = [(pid, ms) for pid, ms in _heavy_processes(self.members) if not all(m.ahead for m in ms)]
-        for cpu, (pid, members) in zip(others, heavy if self.parallel else (), strict=False):
+        if not self.parallel:  # Gauss-Seidel: the workers stepping a base step ahead, together on one other CPU
+            for pid, members in ahead:
+                if _set_affinity(pid, {others[0]}):
+                    self.spread_out.extend(members)
+        for cpu, (pid, members) in zip(others, _heavy_processes(self.members) if self.parallel else (), strict=False):
             if _set_affinity(pid, {cpu}):
                 for m in members:
                     m._spread = True

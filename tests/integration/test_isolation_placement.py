@@ -202,8 +202,7 @@ class _WatchApart(_Watch):
 def test_a_parallel_master_steps_the_heavy_worker_on_another_cpu_with_equal_results(
         s1_file: Path, algorithm: str, idle_machine: None, monkeypatch: pytest.MonkeyPatch) -> None:
     """Jacobi: after the probe the MPC's worker (the heaviest by far) runs on a CPU that is not the master's, in
-    spin mode, the reference's and the disturbance's (stepped a base step ahead) on another CPU, not spinning,
-    the others stay on the master's CPU; Gauss-Seidel: the reference's and the disturbance's workers
+    spin mode, the others stay on the master's CPU; Gauss-Seidel: the reference's and the disturbance's workers
     (no connected input: stepped a base step ahead) on one other CPU, not spinning, the others on the master's;
     ``UUV_COSIM_PLACEMENT=one-cpu``: all on one CPU to the end. Results: bit for bit those of in-process hosting."""
     if algorithm.endswith("one-cpu"):
@@ -238,14 +237,10 @@ def test_a_parallel_master_steps_the_heavy_worker_on_another_cpu_with_equal_resu
     assert len(apart) <= len(mask) - 1  # one per other CPU
     cpus = [frozenset(after[name][-1][1]) for name in apart]
     assert len(set(cpus)) == len(cpus) and all(len(c) == 1 and not c & master for c in cpus)
-    ahead = {"reference", "disturbance"}  # begun a base step ahead: on another CPU, not spinning
-    assert all(len(frozenset(after[name][-1][1])) == 1 and not frozenset(after[name][-1][1]) & master
-               and not any(flag for *_, flag in after[name]) for name in ahead)
     for name, rows in after.items():
-        if name not in apart | ahead:
+        if name not in apart:
             assert all(worker == master and not flag for _, worker, _, flag in rows)
-    # the probe comes with the PROBE_STEPS + 1-th step begun: of a step begun ahead, one base step early
-    before = [row for rows in seen.values() for row in rows if 0.0 < row[0] < PROBE_T - 0.005]
+    before = [row for rows in seen.values() for row in rows if 0.0 < row[0] <= PROBE_T]
     assert before and all(worker == master and not flag for _, worker, _, flag in before)
 
 
@@ -370,14 +365,14 @@ def _begins_run(sc: Any, isolate: Any) -> tuple[Any, dict[str, list]]:
     return result, calls
 
 
-@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-def test_an_input_less_fmu_is_begun_a_step_ahead_never_past_the_stop(s1_file: Path, algorithm: str) -> None:
-    """The reference and the disturbance (no connected input): the first step begun with the first base step,
-    every later one a base step ahead; one step begun per base step, each at the grid's t and h, none from the
-    stop time; results bit for bit those of in-process hosting."""
-    result, calls = _begins_run(_s1(s1_file, algorithm), "all")
-    _assert_equal(run(_s1(s1_file, algorithm)), result)
+def test_gauss_seidel_begins_an_input_less_fmu_a_step_ahead_never_past_the_stop(s1_file: Path) -> None:
+    """The reference and the disturbance (no connected input) under Gauss-Seidel: the first step begun at its
+    place, every later one a base step ahead; one step begun per base step, each at the grid's t and h, none
+    from the stop time; results bit for bit those of in-process hosting."""
+    result, calls = _begins_run(_s1(s1_file, "gauss-seidel"), "all")
+    _assert_equal(run(_s1(s1_file, "gauss-seidel")), result)
     n = round(STOP / 0.01)
+    assert {name for name, rows in calls.items() if rows} == {"reference", "disturbance"}  # the others: step()
     for rows in (calls["reference"], calls["disturbance"]):
         assert [ahead for _, _, _, ahead in rows] == [False] + [True] * (n - 1)
         np.testing.assert_array_equal([t for _, t, _, _ in rows], result.time[:-1])
