@@ -39,6 +39,7 @@ CASES: dict[str, tuple[str, str | None, str]] = {
     # name: (algorithm, components isolated (--isolate), placement); S1
     "gs in-process": ("gauss-seidel", None, "on"),
     "gs isolated": ("gauss-seidel", "all", "on"),
+    "gs isolated, one CPU": ("gauss-seidel", "all", "one-cpu"),
     "gs isolated, placement off": ("gauss-seidel", "all", "off"),
     "gs isolated, one worker group": ("gauss-seidel", "all:w", "on"),
     "jacobi in-process": ("jacobi", None, "on"),
@@ -163,7 +164,10 @@ def section(samples: dict[str, list[float]], rt: dict[str, float] | None, load: 
         f"(min-max) of {n} interleaved rounds after a warm-up. Workers are forked from the master; from the first "
         "step the master and every worker run on the master's CPU (the placement policy of "
         "`orchestration.isolation`; `placement off`: `UUV_COSIM_PLACEMENT=off`, the scheduler spreads them; "
-        "`one CPU`: `UUV_COSIM_PLACEMENT=one-cpu`, never apart). Under "
+        "`one CPU`: `UUV_COSIM_PLACEMENT=one-cpu`, never apart). Under Gauss-Seidel the reference and the "
+        "disturbance (no connected input) are begun a base step ahead, and after 100 steps the policy moves their "
+        "workers to the other CPU, if the machine is otherwise idle, where they sleep between steps; `one CPU` "
+        "keeps them on the master's (as before that change). Under "
         "Jacobi the master starts the step of every isolated FMU (`step_begin`) before awaiting any (`step_end`), "
         "and after 100 steps the policy moves the MPC's worker (the only FMU of S1 with more than 30 µs of CPU "
         "time per step) to the other CPU, if the machine is otherwise idle, where it spins on its shared memory "
