@@ -1,16 +1,17 @@
 """A run's figures drawn in a process of their own, off the run's critical path (issue 13).
 
 ``uuv-cosim run`` (without ``--no-plots``) forks a :class:`PlotWorker` before it loads any FMU
-(a small process then). The worker waits until :meth:`PlotWorker.prepare` announces the figures, at
-the run's first step; while the FMUs step on one core, it imports matplotlib (~0.27 s) on the other
-and builds the figures (:class:`~orchestration.plots.PanelsFigure`: axes, titles, legends, empty
-lines). Halfway through the loop :meth:`PlotWorker.tick` says when the run should end; with time
-left it draws each figure once with stand-in data (fonts, text layouts and the PNG encoder loaded;
-not on a busy machine, where matplotlib's import took 1.5 times its CPU: that drawing is then no
-longer free, :func:`contended`; :func:`worth_a_stand_in`). It does nothing during the run's start:
-on this kind of machine (a VM's two vCPUs) work on the other core slows the run's own by ~5-10 %,
-and the start is a goal of its own; nor while the other cores are busy (:func:`core_free`, at the
-first step and halfway): it then imports and draws when the data arrive, as the run would have. When the run ends,
+(a small process then). With a core of its own (:func:`core_free`) the worker imports matplotlib
+(~0.3 s) at once, while the run loads its FMUs on the other core (measured on a VM's two vCPUs: the
+first step ~10 ms later, the figure ~60 ms sooner after the loop, because the stand-in drawing below
+then fits in S1's 0.5 s loop; issue 13). At the run's first step :meth:`PlotWorker.prepare` announces
+the figures and the worker builds them (:class:`~orchestration.plots.PanelsFigure`: axes, titles,
+legends, empty lines). Halfway through the loop :meth:`PlotWorker.tick` says when the run should end;
+with time left it draws each figure once with stand-in data (fonts, text layouts and the PNG encoder
+loaded; not on a busy machine, where matplotlib's import took 1.5 times its CPU: that drawing is then
+no longer free, :func:`contended`; :func:`worth_a_stand_in`). While the other cores are busy
+(:func:`core_free`, at the fork, the first step and halfway) it imports nothing: it then imports and
+draws when the data arrive, as the run would have. When the run ends,
 :meth:`PlotWorker.submit` sends the figures as :class:`~orchestration.plots.FigureJob` values (the
 arrays they draw, pickled through a pipe: ~0.6 MB for S1); the worker fills the prepared figures
 with them and saves them (any other figure is drawn with :func:`orchestration.plots.render`), the
@@ -211,17 +212,18 @@ class _State:
     """The worker's state between messages."""
 
     def __init__(self) -> None:
+        self.imported = False
         self.warm = False
         self.busy = False
         self.early: str | None = None  # why matplotlib cannot be used (reported with the first figure)
         self.announced: list[Any] = []
         self.prepared: dict[str, tuple[Any, Any]] = {}
 
-    def warm_up(self) -> None:
-        """Import matplotlib (once) and build the announced figures; ``busy`` if that took 1.5x its CPU."""
-        if self.warm:
+    def import_matplotlib(self) -> None:
+        """Import matplotlib (once); ``busy`` if that took 1.5x its CPU, ``early`` if it failed."""
+        if self.imported:
             return
-        self.warm = True
+        self.imported = True
         wall, cpu = time.perf_counter(), time.process_time()
         try:
             _warm_up()
@@ -229,16 +231,24 @@ class _State:
             self.early = f"cannot import or use matplotlib: {_one_line(exc)}"
             return
         self.busy = contended(time.perf_counter() - wall, time.process_time() - cpu)
-        self.prepared = _prepare(self.announced)
+
+    def warm_up(self) -> None:
+        """Import matplotlib (once) and build the announced figures."""
+        if self.warm:
+            return
+        self.warm = True
+        self.import_matplotlib()
+        if self.early is None:
+            self.prepared = _prepare(self.announced)
 
 
 def _serve(jobs_fd: int, reply_fd: int) -> None:
     """The worker: import, prepare the announced figures, draw the submitted ones, reply
     ``("ok", None, files)`` or ``("error", line, files written)``.
 
-    Its imports wait for the run's first step (the "prepare" message) and for a core of its own
-    (:func:`core_free`, checked again halfway through the loop); otherwise they happen when the data
-    arrive, as the run's own drawing would."""
+    It imports matplotlib at once when it has a core of its own (:func:`core_free`), else at the run's first
+    step (the "prepare" message, which also builds the figures) or halfway through the loop if a core is free
+    then; otherwise when the data arrive, as the run's own drawing would."""
     from .signals import FORWARDED_SIGINT
 
     for s in (signal.SIGINT, FORWARDED_SIGINT):
@@ -248,6 +258,8 @@ def _serve(jobs_fd: int, reply_fd: int) -> None:
 
     _die_with_parent()
     state = _State()
+    if core_free():  # while the run loads its FMUs: then the stand-in drawing fits in the loop (issue 13)
+        state.import_matplotlib()
     while (message := _receive(jobs_fd)) is not None:
         kind, jobs = message
         if kind == "prepare":
