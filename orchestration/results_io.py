@@ -275,10 +275,34 @@ def _serve_rows(jobs_fd: int, reply_fd: int) -> None:
     if message is None:
         return
     path, time, columns = message
-    data = format_rows(time, columns)
     with open(path, "ab") as f:
-        f.write(data)
+        f.write(_format_in_halves(time, columns))
     _write_all(reply_fd, pickle.dumps("ok"))
+
+
+def _format_in_halves(time: np.ndarray, columns: Sequence[np.ndarray]) -> bytes:
+    """:func:`format_rows`, the second half of the rows in a thread of its own (pyarrow's writer releases the GIL;
+    the run's process waits meanwhile, so both cores format: ~13 ms instead of ~23 ms for S1's 4001 rows); the
+    same bytes, each line depending on its row only."""
+    n = len(time)
+    if n < 2048:
+        return format_rows(time, columns)
+    import threading
+
+    half, second = n // 2, [b""]
+
+    def later() -> None:
+        second[0] = format_rows(time[half:], [c[half:] for c in columns])
+
+    worker = threading.Thread(target=later, name="uuv-cosim-rows")
+    worker.start()
+    try:
+        first = format_rows(time[:half], [c[:half] for c in columns])
+    finally:
+        worker.join()
+    if not second[0]:
+        raise RuntimeError("the second half of the rows was not formatted")
+    return first + second[0]
 
 
 def start_row_writer() -> RowWriter | None:

@@ -108,3 +108,27 @@ def test_without_a_writer_nothing_is_handed_off(tmp_path: Path) -> None:
     with observers.hand_rows_to(None):
         rec.write_csv(tmp_path / "signals.csv")
     assert (tmp_path / "signals.csv").read_bytes() == expected
+
+
+def test_rows_formatted_in_two_halves_equal_one_call() -> None:
+    rng = np.random.default_rng(11)
+    n = 5001
+    t = np.arange(n) * 0.01
+    text = np.array([f's{k},"q"' for k in range(n)], dtype=object)
+    binary = np.array([bytes([k % 256, 7]) for k in range(n)], dtype=object)
+    columns = [rng.standard_normal(n) * 10.0 ** rng.integers(-9, 9, n), np.arange(n, dtype=np.int64) - 2**40,
+               np.arange(n, dtype=np.uint64) * np.uint64(2**40), text, binary]
+    assert results_io._format_in_halves(t, columns) == results_io.format_rows(t, columns)
+    short = [c[:100] for c in columns]
+    assert results_io._format_in_halves(t[:100], short) == results_io.format_rows(t[:100], short)
+
+
+def test_a_long_run_handed_off_equals_the_recorders_own(tmp_path: Path) -> None:
+    expected = _alone(tmp_path, rows=4001)
+    with results_io.row_writer() as writer:
+        assert writer is not None
+        rec = _recorded(tmp_path / "signals.csv", rows=4001)
+        with observers.hand_rows_to(writer):
+            rec.write_csv(tmp_path / "signals.csv")
+        assert writer.wait() is None
+    assert (tmp_path / "signals.csv").read_bytes() == expected
