@@ -61,11 +61,10 @@ def temporary_folder(prefix: str) -> Path:
 
 
 def _pythonfmu_version() -> tuple[int, ...] | None:
-    from importlib import metadata
+    from .dist_version import installed_version
 
-    try:
-        text = metadata.version("pythonfmu")
-    except metadata.PackageNotFoundError:
+    text = installed_version("pythonfmu")
+    if text is None:
         return None
     parts = []
     for p in text.split(".")[:3]:

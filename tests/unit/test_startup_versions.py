@@ -75,3 +75,17 @@ def test_the_manifest_versions_need_no_importlib_metadata():
     out = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["True", "False"]
+
+
+def test_the_exit_policy_reads_pythonfmus_version_without_importlib_metadata() -> None:
+    """process_exit's gate on the pythonfmu teardown defect: the version importlib.metadata reports (the oracle),
+    read in a process that never imports importlib.metadata for it."""
+    from orchestration import process_exit
+
+    want = tuple(int("".join(c for c in p if c.isdigit()) or 0) for p in metadata.version("pythonfmu").split(".")[:3])
+    assert process_exit._pythonfmu_version() == want
+    probe = ("import sys; from orchestration import process_exit as p; print(p.hard_exit_needed(), "
+             "'importlib.metadata' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == [str(want <= process_exit._FIXED_AFTER), "False"]
