@@ -41,26 +41,30 @@ CASES = [{"horizon": 30, "Ts": 0.05, "tilt_limit": 0.35}, {"horizon": 8, "Ts": 0
          {"horizon": 10, "operating_point": "steady"}]
 
 
-def _digests_in_process(direct: bool, monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    monkeypatch.setattr(mpc_module, "_OSQP", mpc_module._Osqp(direct=direct))
-    scope: dict = {}
-    exec(SOLVES, scope)
-    return [scope["digest"](case) for case in CASES]
-
-
-def test_solves_without_scipy_equal_those_through_osqps_interface(monkeypatch: pytest.MonkeyPatch) -> None:
-    probe = SOLVES + (f"print(*[digest(c) for c in {CASES!r}])\n"
-                      "print(sorted(set(sys.modules) & {'scipy.sparse', 'jinja2', 'osqp.interface'}))\n"
-                      "from components import mpc; print(mpc._osqp().ext is not None)\n")
+def _digests(prelude: str) -> list[str]:
+    """The digests of CASES in a fresh process (its BLAS and design state as any run's, whatever this process's
+    earlier tests did: the designs' last bits depend on the BLAS threads), after ``prelude``; then its answers
+    on what it imported and on the path taken."""
+    probe = prelude + SOLVES + (f"print(*[digest(c) for c in {CASES!r}])\n"
+                                "print(sorted(set(sys.modules) & {'scipy.sparse', 'jinja2', 'osqp.interface'}))\n"
+                                "from components import mpc; print(mpc._osqp().ext is not None)\n")
     # the design cache off: the designs computed (scipy.linalg imported), whatever earlier runs left
     env = {**os.environ, "UUV_COSIM_DESIGN_CACHE": "off"}
     proc = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stderr
-    digests, modules, direct = proc.stdout.splitlines()
+    return proc.stdout.splitlines()
+
+
+def test_solves_without_scipy_equal_those_through_osqps_interface() -> None:
+    digests, modules, direct = _digests("")
     assert modules == "[]"          # neither scipy.sparse nor jinja2 imported by the MPC's set-up and solves
     assert direct == "True"
-    assert digests.split() == _digests_in_process(False, monkeypatch)   # osqp.OSQP().setup on scipy CSC
-    assert digests.split() == _digests_in_process(True, monkeypatch)    # direct, scipy.sparse imported
+    interface = "from components import mpc as m; m._OSQP = m._Osqp(direct=False)\n"  # osqp.OSQP().setup, scipy CSC
+    oracle, _, direct = _digests(interface)
+    assert direct == "False" and digests.split() == oracle.split()
+    sparse = "import scipy.sparse\n"  # direct, with scipy.sparse imported (its own CSC matrices handed over)
+    again, modules, direct = _digests(sparse)
+    assert "scipy.sparse" in modules and direct == "True" and again.split() == oracle.split()
 
 
 def test_interface_path_is_osqps_own(monkeypatch: pytest.MonkeyPatch) -> None:
