@@ -176,7 +176,12 @@ class Execution:
         self._interrupted = True
 
     def _close_all(self) -> None:
-        for name in reversed(list(self.slaves)):
+        names = list(reversed(list(self.slaves)))
+        for name in names:  # slaves in other processes are asked first: they close at once
+            begin = getattr(self.slaves[name], "close_begin", None)
+            if begin is not None:
+                begin()
+        for name in names:
             try:
                 self.slaves[name].close()
             except Exception as exc:  # close() must not raise; keep cleaning up the others

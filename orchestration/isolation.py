@@ -427,6 +427,7 @@ class IsolatedSlave:
         self._dead: IsolatedProcessError | None = None
         self._closed = False
         self._pending: tuple[str, float] | None = None
+        self._closing = False   # the close command is sent (close_begin), its reply not read yet
         self._fresh = False                 # the outputs of the last step are in the shared buffer
         self._get_error: BaseException | None = None
         self._dirty = False
@@ -854,6 +855,26 @@ class IsolatedSlave:
         """Worst FMI status seen (as FMUSlave.status)."""
         return int(self._state().get("status", 0))
 
+    def close_begin(self) -> None:
+        """Ask the worker to close its FMU, without waiting: :meth:`close` then reads the reply, so that a master
+        closing several isolated FMUs has their workers close at once. Never raises (close reports)."""
+        if self._closed or self._closing or self._dead is not None:
+            return
+        with contextlib.suppress(Exception):
+            if self._proc.poll() is None:
+                self._close_request()
+
+    def _close_request(self) -> None:
+        """The reply awaited (a deferred one, a step in flight, dropped), then the close command sent."""
+        if self._deferred is not None:
+            self._deferred = None
+            self._recv(CLOSE_TIMEOUT)
+        if self._pending is not None:
+            self._pending = None
+            self._close_pending()
+        self._post(bytes([SLOW]) + pickle.dumps(("close",)))
+        self._closing = True
+
     def close(self) -> None:
         """Terminate and free the FMU, end the worker, remove its temporary folder; never raises."""
         if self._closed:
@@ -861,22 +882,16 @@ class IsolatedSlave:
         self._closed = True
         failed = self._dead is not None  # a dead worker: its process is reaped (and its group's other FMUs fail)
         try:
-            if self._dead is None and self._proc.poll() is None:
+            if self._dead is None and (self._closing or self._proc.poll() is None):
                 failed = True  # until the worker answers the close
                 try:
-                    if self._deferred is not None:
-                        self._deferred = None
-                        self._recv(CLOSE_TIMEOUT)
-                    if self._pending is not None:
-                        self._pending = None
-                        self._close_pending()
-                    self._post(bytes([SLOW]) + pickle.dumps(("state",)))
+                    if not self._closing:
+                        self._close_request()
                     reply = self._recv(CLOSE_TIMEOUT)
-                    if reply is not None and reply[:1] == OK:
+                    if reply is not None and reply[:1] == OK and len(reply) > 1:
                         self._last_state = pickle.loads(reply[1:])
                         self.log = list(self._last_state.get("log", self.log))
-                    self._post(bytes([SLOW]) + pickle.dumps(("close",)))
-                    failed = self._recv(CLOSE_TIMEOUT) is None
+                    failed = reply is None
                 except (OSError, EOFError, ValueError, subprocess.TimeoutExpired):
                     pass
         except BaseException:  # close must not raise (KeyboardInterrupt included): kill and clean up

@@ -10,7 +10,8 @@ length, then the bytes). Each FMU is hosted with :class:`orchestration.slave.FMU
 - pickled tuples ``(name, *args)`` for the slow calls: ``load``, ``bind`` (the descriptors of the
   shared value buffer and of two pipes come with it, ``SCM_RIGHTS``: its reply and every later
   message travel on the pipes, :meth:`Channel.use_pipes`), ``initialize``,
-  ``exit_initialization``, ``set_values``, ``get_values``, ``state``, ``close``;
+  ``exit_initialization``, ``set_values``, ``get_values``, ``state``, ``close`` (replied with the state
+  before it);
 - the hot path, packed bytes ``op, dirty, t, h`` (:data:`HOT`): ``STEP`` is set the inputs (when
   ``dirty``), ``doStep(t, h)``, get the outputs, all in one round trip, replied with the step's
   result and the slave's time (:data:`STEP_REPLY`), or ``GET_FAILED`` when only the get failed
@@ -323,9 +324,10 @@ class _Worker:
                     conn.put(STEP_FRAME.pack(STEP_FRAME.size - 4, OK, bool(end), slave.time))
                 return True
             name, *args = pickle.loads(msg[1:])
-            if name == "close":
+            if name == "close":  # replied with the state before the close (one round trip for both)
+                state = self.slow("state", [])
                 self.finish()
-                conn.send(OK)
+                conn.send(OK + pickle.dumps(state))
                 return False
             result = self.slow(name, args)
             conn.send(OK + pickle.dumps(result))
