@@ -83,11 +83,13 @@ from . import placement
 from .errors import FMUCallError, SimulationFault
 from .isolation_worker import (
     ADOPT,
+    AHEAD_POLL,
     ASLEEP_POLL,
     C_DIRTY,
     C_H,
     C_MASTER_ASLEEP,
     C_OP,
+    C_POLL,
     C_SEQ,
     C_T,
     CTL_BYTES,
@@ -736,6 +738,8 @@ class IsolatedSlave:
                     _GROUP.probe()
                 if self._spread:
                     self._spin = 1  # the worker spins after this step; the next ones go by the control block
+                    if self.ahead:  # begun a base step ahead: the worker polls, sleeping, instead of spinning
+                        self._d[C_POLL] = AHEAD_POLL
                 op = OP_STEP | SPIN_AFTER if self._spin else OP_STEP
                 self._conn.put(HOT_FRAME.pack(HOT.size, op, self._dirty, t, h))
         except (OSError, ValueError) as exc:

@@ -70,9 +70,13 @@ SOLO = b"\x01"
 # The control block at the start of the shared buffer (uint64 / float64 slots; the values follow it).
 # The master writes the first cache lines, the worker the ones from W_REPLY on (never the same line).
 CTL_BYTES = 256
-C_SEQ, C_OP, C_DIRTY, C_T, C_H, C_MASTER_ASLEEP = range(6)
+C_SEQ, C_OP, C_DIRTY, C_T, C_H, C_MASTER_ASLEEP, C_POLL = range(7)
 W_REPLY, W_STATUS, W_END, W_TIME, W_ASLEEP, W_BUSY, W_STEPS = range(16, 23)
 OP_SOCKET = 3
+AHEAD_POLL = 30e-6
+"""s: the interval at which a worker in poll mode (``C_POLL``: an FMU stepped a base step ahead, on a CPU of
+its own) looks at its control block, sleeping in between: the master then makes no system call to start its
+steps (waking a sleeping process on an idle virtual CPU costs the master about as much as a round trip)."""
 SPIN_AFTER = 0x10
 """Flag of a hot opcode on the socket: after this step, the worker takes its commands from the control block."""
 """Control-block opcode: the command is the next message on the socket (a slow call, a get)."""
@@ -103,6 +107,23 @@ def _die_with_parent() -> None:
         if os.getppid() == 1:  # the parent died before prctl
             os._exit(3)
     except (OSError, AttributeError):  # not Linux: the EOF on the socket still ends the worker
+        pass
+
+
+_SLACK_SET = False
+
+
+def _fine_timer_slack() -> None:
+    """Sleeps of this process end within ~1 µs of their time (Linux's timer slack; 50 µs by default), once."""
+    global _SLACK_SET
+    if _SLACK_SET:
+        return
+    _SLACK_SET = True
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(29, 1000)  # PR_SET_TIMERSLACK, ns
+    except (OSError, AttributeError):
         pass
 
 
@@ -285,6 +306,12 @@ class _Worker:
                 while msg == WAKE:
                     msg = conn.recv()
                 return msg
+            poll = self.d[C_POLL]
+            if poll > 0.0:  # poll mode: nothing wakes this worker, it looks every `poll` s
+                _fine_timer_slack()
+                while q[C_SEQ] == self.done:
+                    time.sleep(poll)
+                continue
             clock = time.perf_counter
             until = clock() + WORKER_SPIN
             while q[C_SEQ] == self.done and clock() < until:

@@ -280,6 +280,8 @@ class _Group:
         if not self.parallel:  # Gauss-Seidel: the workers stepping a base step ahead, together on one other CPU
             for pid, members in ahead:
                 if _set_affinity(pid, {others[0]}):
+                    for m in members:
+                        m._spread = m._host.solo  # a process of its own polls its control block (isolation_worker)
                     self.spread_out.extend(members)
         for cpu, (pid, members) in zip(others, _heavy_processes(self.members) if self.parallel else (), strict=False):
             if _set_affinity(pid, {cpu}):

@@ -203,7 +203,8 @@ def test_a_parallel_master_steps_the_heavy_worker_on_another_cpu_with_equal_resu
         s1_file: Path, algorithm: str, idle_machine: None, monkeypatch: pytest.MonkeyPatch) -> None:
     """Jacobi: after the probe the MPC's worker (the heaviest by far) runs on a CPU that is not the master's, in
     spin mode, the others stay on the master's CPU; Gauss-Seidel: the reference's and the disturbance's workers
-    (no connected input: stepped a base step ahead) on one other CPU, not spinning, the others on the master's;
+    (no connected input: stepped a base step ahead) on one other CPU, polling their control blocks (sleeping in
+    between), the others on the master's;
     ``UUV_COSIM_PLACEMENT=one-cpu``: all on one CPU to the end. Results: bit for bit those of in-process hosting."""
     if algorithm.endswith("one-cpu"):
         monkeypatch.setenv(PLACEMENT_VARIABLE, "one-cpu")
@@ -222,10 +223,9 @@ def test_a_parallel_master_steps_the_heavy_worker_on_another_cpu_with_equal_resu
     (master,) = masters
     assert len(master) == 1
     apart = {name for name, rows in after.items() if all(row[3] for row in rows)}
-    if algorithm == "gauss-seidel":  # the input-less FMUs' workers, stepping a base step ahead, sleep on one other CPU
-        assert apart == set()
+    if algorithm == "gauss-seidel":  # the input-less FMUs' workers, stepping a base step ahead, poll on one other CPU
         moved = {name for name, rows in after.items() if all(worker != master for _, worker, _, _ in rows)}
-        assert moved == {"reference", "disturbance"}
+        assert moved == {"reference", "disturbance"} == apart  # in the control-block protocol (poll mode)
         assert len({frozenset(after[name][-1][1]) for name in moved}) == 1
         assert all(worker == master for name, rows in after.items() if name not in moved for _, worker, _, _ in rows)
         return
@@ -412,3 +412,31 @@ def test_multi_rate_input_less_fmus_begun_ahead_equal_in_process(s1_file: Path) 
         ends = [t + h for _, t, h, _ in calls[name]]
         np.testing.assert_array_equal(starts, result.time[0:n:m])
         np.testing.assert_array_equal(ends, [*result.time[m:n:m], result.time[n]])
+
+
+@pytest.mark.parametrize("fault", ["raise", "discard", "exit", "signal", "hang"])
+def test_a_fault_of_an_fmu_polling_ahead_is_the_fault_on_the_masters_cpu(
+        s1_file: Path, fault_controller: Path, fault: str, idle_machine: None, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Gauss-Seidel, an input-less faulty FMU (the fault controller added to S1 unconnected, 'rogue') isolated and
+    failing at t = 1.5 s, after the probe has moved its worker to another CPU, polling its control block: the
+    fault, its message, the step and the results up to it are those of the same run with every worker kept on
+    the master's CPU (``UUV_COSIM_PLACEMENT=one-cpu``: the socket path). A hang: under a call limit."""
+    from orchestration.scenario import ComponentSpec
+
+    results, polled = {}, {}
+    for placement_mode in ("on", "one-cpu"):
+        monkeypatch.setenv(PLACEMENT_VARIABLE, placement_mode)
+        sc = _s1(s1_file, "gauss-seidel")
+        sc.simulation.stop = 2.0
+        sc.components["rogue"] = ComponentSpec(name="rogue", fmu=fault_controller,
+                                               start_values={"fault": fault, "fail_time": 1.5})
+        slaves: dict[str, Any] = {}
+        iso = isolating_factory(["rogue", "reference", "disturbance"],
+                                default_timeout=2.0 if fault == "hang" else None)
+        with pytest.warns(Warning, match="unconnected"):
+            results[placement_mode] = run(sc, slave_factory=lambda n, i, f, s=slaves, make=iso:
+                                          s.setdefault(n, make(n, i, f)))
+        assert live_workers() == []
+        polled[placement_mode] = slaves["rogue"]._spin == 2  # its steps went through the control block
+    assert polled == {"on": True, "one-cpu": False}
+    assert_same_fault(results["on"], results["one-cpu"], "rogue", 1.5, 150)
