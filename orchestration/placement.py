@@ -5,9 +5,9 @@ machine); to a worker on another CPU of a virtual machine it costs tens of µs. 
 first step the master's stepping thread and every worker share one CPU of the master's affinity
 mask (:class:`_Group`); under a parallel master (Jacobi) the heavy workers move to the other CPUs
 and spin; under Gauss-Seidel the workers of the FMUs stepped a base step ahead (no connected input)
-move to one other CPU and sleep between their steps. ``UUV_COSIM_PLACEMENT=off`` leaves every mask
-to the scheduler, ``one-cpu`` never moves a worker apart. docs/fault_containment.md, "Where the workers
-run", has the measurements.
+move to one other CPU and poll their shared memory, sleeping between looks. ``UUV_COSIM_PLACEMENT=off``
+leaves every mask to the scheduler, ``one-cpu`` never moves a worker apart. docs/fault_containment.md,
+"Where the workers run", has the measurements.
 """
 
 from __future__ import annotations
@@ -210,7 +210,7 @@ class _Group:
     (the wake-up of an idle virtual CPU), more than any FMU of S1 but the MPC does in a step.
     Under a parallel master (Jacobi) :meth:`probe` then moves the heavy workers to the other
     CPUs, where they spin instead of sleeping (docs/fault_containment.md, "Where the workers run");
-    under Gauss-Seidel, the workers of the FMUs begun a base step ahead, sleeping.
+    under Gauss-Seidel, the workers of the FMUs begun a base step ahead, polling.
 
     Nothing is done with one CPU in the mask, or with ``UUV_COSIM_PLACEMENT=off``. The master's
     mask is restored when the last isolated slave closes (sweeps and tests reuse the process);
@@ -263,8 +263,9 @@ class _Group:
         of CPU time on average (summed over the FMUs of a worker group), heaviest first, one per CPU of the
         master's mask but its own. Under Gauss-Seidel, the same idle check: the worker processes whose FMUs
         all step a base step ahead (no connected input: :class:`~orchestration.algorithm.GaussSeidel`) go to
-        one other CPU, where they sleep on their channel between steps (no spinning: nothing waits for
-        them there, and a spinning CPU beside the master's slows it). The
+        one other CPU, where a process of its own polls its control block, sleeping between looks (no
+        spinning: nothing waits for it there, and a spinning CPU beside the master's slows it); a worker
+        group's process sleeps on its pipes. The
         master's BLAS libraries are then held to one thread (their spinning threads would take the
         CPU of the spinning worker).
         """
