@@ -35,11 +35,11 @@ import signal
 import struct
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PlotWorker", "contended", "core_free", "start", "started", "worth_a_stand_in"]
+__all__ = ["PlotWorker", "contended", "core_free", "fork_server", "start", "started", "worth_a_stand_in"]
 
 _CHUNK = 1 << 20
 _LENGTH = struct.Struct("<Q")
@@ -399,8 +399,11 @@ def _enlarge(fd: int) -> None:
             continue
 
 
-def start() -> PlotWorker | None:
-    """Fork the plotting process (None where ``fork`` is missing: the run draws its figures itself)."""
+def fork_server(serve: Callable[[int, int], None]) -> tuple[int, int, int] | None:
+    """Fork a helper process of the command that runs ``serve(jobs_fd, reply_fd)`` and leaves with ``os._exit``
+    (status 4 when ``serve`` raised): (its pid, the jobs pipe's write end, the reply pipe's read end), or None
+    where ``fork`` is missing. The jobs pipe is enlarged (:func:`_enlarge`); the plotting process and the row
+    writer of :mod:`orchestration.results_io` are such helpers."""
     if not hasattr(os, "fork"):
         return None
     jobs_r, jobs_w = os.pipe()
@@ -409,19 +412,25 @@ def start() -> PlotWorker | None:
     sys.stdout.flush()
     sys.stderr.flush()
     pid = os.fork()
-    if pid == 0:  # the worker: never returns into the command
+    if pid == 0:  # the helper: never returns into the command
         status = 0
         try:
             os.close(jobs_w)
             os.close(reply_r)
-            _serve(jobs_r, reply_w)
+            serve(jobs_r, reply_w)
         except BaseException:
             status = 4
         finally:
             os._exit(status)
     os.close(jobs_r)
     os.close(reply_w)
-    return PlotWorker(pid, jobs_w, reply_r)
+    return pid, jobs_w, reply_r
+
+
+def start() -> PlotWorker | None:
+    """Fork the plotting process (None where ``fork`` is missing: the run draws its figures itself)."""
+    forked = fork_server(_serve)
+    return None if forked is None else PlotWorker(*forked)
 
 
 @contextlib.contextmanager

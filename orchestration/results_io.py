@@ -307,31 +307,10 @@ def _format_in_halves(time: np.ndarray, columns: Sequence[np.ndarray]) -> bytes:
 
 def start_row_writer() -> RowWriter | None:
     """Fork the :class:`RowWriter` (None where ``fork`` is missing)."""
-    import sys
+    from .plot_worker import fork_server
 
-    from .plot_worker import _enlarge
-
-    if not hasattr(os, "fork"):
-        return None
-    jobs_r, jobs_w = os.pipe()
-    reply_r, reply_w = os.pipe()
-    _enlarge(jobs_w)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    pid = os.fork()
-    if pid == 0:  # the worker: never returns into the command
-        status = 0
-        try:
-            os.close(jobs_w)
-            os.close(reply_r)
-            _serve_rows(jobs_r, reply_w)
-        except BaseException:
-            status = 4
-        finally:
-            os._exit(status)
-    os.close(jobs_r)
-    os.close(reply_w)
-    return RowWriter(pid, jobs_w, reply_r)
+    forked = fork_server(_serve_rows)
+    return None if forked is None else RowWriter(*forked)
 
 
 @contextlib.contextmanager
