@@ -37,11 +37,13 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
-__all__ = ["PlotWorker", "contended", "core_free", "fork_server", "start", "started", "worth_a_stand_in"]
+__all__ = ["ForkedHelper", "PlotWorker", "contended", "core_free", "fork_server", "helper", "start", "started",
+           "worth_a_stand_in"]
 
 _CHUNK = 1 << 20
+H = TypeVar("H", bound="ForkedHelper")
 _LENGTH = struct.Struct("<Q")
 _PIPE_SIZE = 1 << 20
 WAIT_LIMIT = 120.0
@@ -289,15 +291,51 @@ def _serve(jobs_fd: int, reply_fd: int) -> None:
         return
 
 
-class PlotWorker:
-    """The plotting process of one command (see the module's docstring)."""
+class ForkedHelper:
+    """A helper process forked by :func:`fork_server`: its pid and the command's ends of its two pipes, closed,
+    the process killed (if still working) and reaped by :meth:`close` (idempotent). The plotting process
+    (:class:`PlotWorker`) and the row writer (:class:`orchestration.results_io.RowWriter`) are such helpers."""
 
     def __init__(self, pid: int, jobs_fd: int, reply_fd: int) -> None:
         self.pid = pid
         self._jobs_fd: int | None = jobs_fd
         self._reply_fd: int | None = reply_fd
-        self.submitted: list[Path] = []
         self._status: int | None = None
+
+    def _reap(self) -> int:
+        """Wait for the process's end: its exit status (negative: the signal that killed it)."""
+        if self._status is None:
+            while True:
+                try:
+                    _, st = os.waitpid(self.pid, 0)
+                    break
+                except InterruptedError:
+                    continue
+                except ChildProcessError:
+                    st = 0
+                    break
+            self._status = os.waitstatus_to_exitcode(st)
+        return self._status
+
+    def close(self) -> None:
+        """End the helper (killed if still working) and reap it; idempotent."""
+        for name in ("_jobs_fd", "_reply_fd"):
+            fd = getattr(self, name)
+            if fd is not None:
+                setattr(self, name, None)
+                os.close(fd)
+        if self._status is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signal.SIGKILL)
+            self._reap()
+
+
+class PlotWorker(ForkedHelper):
+    """The plotting process of one command (see the module's docstring)."""
+
+    def __init__(self, pid: int, jobs_fd: int, reply_fd: int) -> None:
+        super().__init__(pid, jobs_fd, reply_fd)
+        self.submitted: list[Path] = []
 
     def prepare(self, jobs: Sequence[Any]) -> None:
         """Announce the run's figures at its first step (:func:`orchestration.plots.figure_jobs` without data):
@@ -356,32 +394,6 @@ class PlotWorker:
         outcome, detail, done = pickle.loads(data)
         return [Path(p) for p in done], (None if outcome == "ok" else detail)
 
-    def _reap(self) -> int:
-        if self._status is None:
-            while True:
-                try:
-                    _, st = os.waitpid(self.pid, 0)
-                    break
-                except InterruptedError:
-                    continue
-                except ChildProcessError:
-                    st = 0
-                    break
-            self._status = os.waitstatus_to_exitcode(st)
-        return self._status
-
-    def close(self) -> None:
-        """End the worker (killed if still drawing) and reap it; idempotent."""
-        for name in ("_jobs_fd", "_reply_fd"):
-            fd = getattr(self, name)
-            if fd is not None:
-                setattr(self, name, None)
-                os.close(fd)
-        if self._status is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(self.pid, signal.SIGKILL)
-            self._reap()
-
 
 def _enlarge(fd: int) -> None:
     """Give the pipe of the jobs room for a figure's arrays (S1: ~0.6 MB), so that :meth:`PlotWorker.submit`
@@ -434,11 +446,17 @@ def start() -> PlotWorker | None:
 
 
 @contextlib.contextmanager
-def started(enabled: bool = True) -> Iterator[PlotWorker | None]:
-    """A :class:`PlotWorker` (or None when not ``enabled`` or without ``fork``), closed and reaped on exit."""
-    worker = start() if enabled else None
+def helper(start_helper: Callable[[], H | None], enabled: bool = True) -> Iterator[H | None]:
+    """``start_helper()``'s :class:`ForkedHelper` (None when not ``enabled``, or without ``fork``), closed and
+    reaped on exit."""
+    worker = start_helper() if enabled else None
     try:
         yield worker
     finally:
         if worker is not None:
             worker.close()
+
+
+def started(enabled: bool = True) -> contextlib.AbstractContextManager[PlotWorker | None]:
+    """A :class:`PlotWorker` (or None when not ``enabled`` or without ``fork``), closed and reaped on exit."""
+    return helper(start, enabled)

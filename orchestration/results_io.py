@@ -27,11 +27,13 @@ import csv
 import io
 import json
 import os
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .plot_worker import ForkedHelper, _read_all, _receive, _send, _write_all, fork_server, helper
 
 __all__ = ["FORMATS", "RowWriter", "format_rows", "header_line", "parse_formats", "row_writer", "start_row_writer",
            "write_csv", "write_parquet", "write_rows", "write_signals"]
@@ -163,30 +165,25 @@ def write_signals(recorder: Any, folder: str | Path, formats: Sequence[str] = ("
 
 # --------------------------------------------------------------------------- the CSV's last rows in a side process
 
-class RowWriter:
+class RowWriter(ForkedHelper):
     """A process of its own that appends a streamed CSV's last rows (``uuv-cosim run --no-plots``, issue 13).
 
     Forked by :func:`row_writer` at the command's start (a small process then, as the plotting process of
     :mod:`orchestration.plot_worker`), it imports pyarrow at once, on the other core, and waits. A run shorter
     than the recorder's flush interval writes all its rows when its loop ends: :meth:`hand_off` sends them
     (pickled through a pipe, ~1.7 MB for S1) and returns, the run writes its metrics and manifest, and
-    :meth:`wait` collects the outcome; the rows are the bytes :func:`format_rows` makes in the run's process,
-    appended to the same file. A worker that died, or failed to write, is replaced by ``fallback()`` (the
+    :meth:`wait` collects the outcome; the worker appends the bytes :func:`format_rows` makes (the run's process
+    would write the same) to the same file. A worker that died, or failed to write, is replaced by ``fallback()`` (the
     rows written in the run's process, over whatever the worker appended). Dies with the command
     (``PR_SET_PDEATHSIG``), ignores SIGINT, leaves with ``os._exit`` and is always reaped by :meth:`close`.
     """
 
     def __init__(self, pid: int, jobs_fd: int, reply_fd: int) -> None:
-        self.pid = pid
-        self._jobs_fd: int | None = jobs_fd
-        self._reply_fd: int | None = reply_fd
+        super().__init__(pid, jobs_fd, reply_fd)
         self._fallback: Any = None
-        self._reaped = False
 
     def hand_off(self, path: str | Path, time: np.ndarray, columns: Sequence[np.ndarray], fallback: Any) -> bool:
         """Send the rows to append to ``path``; False (nothing sent) when the worker is gone or already used."""
-        from .plot_worker import _send
-
         fd, self._jobs_fd = self._jobs_fd, None
         if fd is None:
             return False
@@ -204,8 +201,6 @@ class RowWriter:
         one-line reason why they could not be."""
         import pickle
         import select
-
-        from .plot_worker import _read_all
 
         fallback, self._fallback = self._fallback, None
         if fallback is None:
@@ -233,28 +228,6 @@ class RowWriter:
             return f"cannot write the signals' last rows: {type(exc).__name__}: {exc}"
         return None
 
-    def close(self) -> None:
-        """End the worker (killed if still writing) and reap it; idempotent."""
-        import signal
-
-        for name in ("_jobs_fd", "_reply_fd"):
-            fd = getattr(self, name)
-            if fd is not None:
-                setattr(self, name, None)
-                os.close(fd)
-        if not self._reaped:
-            self._reaped = True
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(self.pid, signal.SIGKILL)
-            while True:
-                try:
-                    os.waitpid(self.pid, 0)
-                    break
-                except InterruptedError:
-                    continue
-                except ChildProcessError:
-                    break
-
 
 def _serve_rows(jobs_fd: int, reply_fd: int) -> None:
     """The worker: import pyarrow, append the one batch of rows it is sent, reply ``"ok"``."""
@@ -262,7 +235,6 @@ def _serve_rows(jobs_fd: int, reply_fd: int) -> None:
     import signal
 
     from .isolation_worker import _die_with_parent
-    from .plot_worker import _receive, _write_all
     from .signals import FORWARDED_SIGINT
 
     for s in (signal.SIGINT, FORWARDED_SIGINT):
@@ -307,18 +279,10 @@ def _format_in_halves(time: np.ndarray, columns: Sequence[np.ndarray]) -> bytes:
 
 def start_row_writer() -> RowWriter | None:
     """Fork the :class:`RowWriter` (None where ``fork`` is missing)."""
-    from .plot_worker import fork_server
-
     forked = fork_server(_serve_rows)
     return None if forked is None else RowWriter(*forked)
 
 
-@contextlib.contextmanager
-def row_writer(enabled: bool = True) -> Iterator[RowWriter | None]:
+def row_writer(enabled: bool = True) -> contextlib.AbstractContextManager[RowWriter | None]:
     """A :class:`RowWriter` (None when not ``enabled`` or without ``fork``), closed and reaped on exit."""
-    writer = start_row_writer() if enabled else None
-    try:
-        yield writer
-    finally:
-        if writer is not None:
-            writer.close()
+    return helper(start_row_writer, enabled)
