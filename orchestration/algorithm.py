@@ -106,8 +106,8 @@ class Termination:
 class _Node:
     """Per-component plan: index arrays, buffer views and the slave's bound methods (taken once)."""
 
-    __slots__ = ("ahead", "get", "has_inputs", "inp", "m", "name", "obj_at", "obj_reads", "obj_src", "obj_writes",
-                 "reads", "set", "slave", "src", "step", "step_begin", "step_end", "take", "writes")
+    __slots__ = ("ahead", "get", "has_inputs", "held", "inp", "m", "name", "obj_at", "obj_reads", "obj_src",
+                 "obj_writes", "reads", "set", "slave", "src", "step", "step_begin", "step_end", "take", "writes")
 
     def __init__(self, name: str, slave: Slave, m: int) -> None:
         self.name = name
@@ -131,6 +131,7 @@ class _Node:
         self.step_end = getattr(slave, "step_end", None)
         self.take: Callable[[], None] = _nothing
         self.ahead = -1  # Gauss-Seidel: the base step whose step_begin is in flight (-1: none)
+        self.held: frozenset[int] = frozenset()  # the base steps before which an event sets one of its variables
 
 
 class MasterAlgorithm:
@@ -372,10 +373,12 @@ class GaussSeidel(MasterAlgorithm):
         super().__init__(system, slaves, **kwargs)
         self.early = [n for n in self.nodes if n.step_begin is not None and not n.has_inputs]
         # the base steps before which a scheduled set reaches a component: its step is begun there, after the set
-        self._held: dict[str, set[int]] = {}
+        held: dict[str, set[int]] = {}
         for k, events in EventSchedule(system.events, self.t0, self.h).by_step.items():
             for ev in events:
-                self._held.setdefault(ev.ref.component, set()).add(k)
+                held.setdefault(ev.ref.component, set()).add(k)
+        for node in self.early:
+            node.held = frozenset(held.get(node.name, ()))
 
     def step(self, k: int) -> Termination | None:
         """One base step ``t_k -> t_{k+1}`` (see the module docstring for the exact semantics)."""
@@ -428,8 +431,7 @@ class GaussSeidel(MasterAlgorithm):
         """Begin ``node``'s step due at base step ``k`` (the outputs of its step before are read).
 
         Not past the stop time, nor before a scheduled set on ``node`` (that step begins after the set)."""
-        held = self._held.get(node.name)
-        if k < self.n_steps and not (held and k in held):
+        if k < self.n_steps and k not in node.held:
             t = self.t0 + k * self.h
             node.step_begin(t, self._span(node, k, t), False, True)  # type: ignore[misc]
             node.ahead = k

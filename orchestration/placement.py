@@ -154,13 +154,19 @@ def _mean_step(slave: IsolatedSlave) -> float:
     return d[W_BUSY] / q[W_STEPS] if q is not None and q[W_STEPS] else 0.0
 
 
-def _heavy_processes(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[IsolatedSlave]]]:
-    """The worker processes whose steps took more than :data:`HEAVY_STEP` of CPU time on average (the sum over
-    the FMUs a process hosts: a worker group steps them one after the other), heaviest first: (pid, members)."""
+def _by_process(members: Sequence[IsolatedSlave]) -> dict[int, list[IsolatedSlave]]:
+    """The members by the pid of their worker process (a worker group's FMUs share one)."""
     by_pid: dict[int, list[IsolatedSlave]] = {}
     for m in members:
         if m.pid is not None:
             by_pid.setdefault(m.pid, []).append(m)
+    return by_pid
+
+
+def _heavy_processes(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[IsolatedSlave]]]:
+    """The worker processes whose steps took more than :data:`HEAVY_STEP` of CPU time on average (the sum over
+    the FMUs a process hosts: a worker group steps them one after the other), heaviest first: (pid, members)."""
+    by_pid = _by_process(members)
     load = {pid: sum(_mean_step(m) for m in ms) for pid, ms in by_pid.items()}
     return [(pid, by_pid[pid]) for pid in sorted(by_pid, key=load.__getitem__, reverse=True) if load[pid] > HEAVY_STEP]
 
@@ -168,11 +174,7 @@ def _heavy_processes(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[I
 def _ahead_processes(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[IsolatedSlave]]]:
     """The worker processes every FMU of which a Gauss-Seidel master steps a base step ahead (no connected input):
     (pid, members). They can step on another CPU without the master ever waiting for them there."""
-    by_pid: dict[int, list[IsolatedSlave]] = {}
-    for m in members:
-        if m.pid is not None:
-            by_pid.setdefault(m.pid, []).append(m)
-    return [(pid, ms) for pid, ms in by_pid.items() if all(m.ahead for m in ms)]
+    return [(pid, ms) for pid, ms in _by_process(members).items() if all(m.ahead for m in ms)]
 
 
 def _one_blas_thread() -> Any:
