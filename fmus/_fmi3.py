@@ -77,6 +77,9 @@ class ToolBase(Fmi3Slave):
 
     # ---------------------------------------------------------------- FMI 3.0 call names
     def get_float64(self, vrs: list[int]) -> list[float]:
+        memo = self._get_memo  # the base's remembered list (never holds time, which is no Real port)
+        if vrs == memo[0]:
+            return memo[1]()
         time_vr = len(self.ports)
         if time_vr in vrs:
             return [self.time if vr == time_vr else self.get_real([vr])[0] for vr in vrs]

@@ -17,7 +17,8 @@ description of the field's metadata). The base class then
 - completes the tool's model description with ``UnitDefinitions``, a ``unit`` on every Real and a
   ModelStructure of outputs and initial unknowns with explicit ``dependencies`` (the tool base);
 - checks every Real parameter for finiteness before the adapter's :meth:`PortSlave.initialize`,
-  and every input before the adapter's :meth:`PortSlave.step`;
+  and every input before the adapter's :meth:`PortSlave.step` (per step at the cost of one ``sum`` of the
+  values set_real writes: a doStep whose inputs are known finite skips the per-input check);
 - produces the outputs before the first step through one hook, :meth:`PortSlave.initial_outputs`
   (when it is called: its docstring).
 
@@ -38,7 +39,9 @@ from a slave method inside either wrapper needs a reference-count compensation:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import operator
 import struct
 import sys
 from dataclasses import dataclass
@@ -72,6 +75,10 @@ INPUT = "input"
 OUTPUT = "output"
 PARAMETER = "parameter"
 """Causalities of a port (the tool base maps them onto its enumeration)."""
+
+
+_TYPES: dict[str, type] = {"Integer": int, "Boolean": bool, "String": str}
+"""The Python type each non-Real value is held as in :attr:`PortSlave._values`."""
 
 
 class Status(IntEnum):
@@ -153,7 +160,8 @@ class PortSlave(ToolBase):
     :meth:`seal_ports`, and implement :meth:`initialize` (called by exitInitializationMode, after the
     parameters were checked finite: builds the component objects), :meth:`initial_outputs` (the
     outputs before the first step) and :meth:`step` (called by doStep, after the inputs were checked
-    finite). They raise an exception on bad values; the base class reports it to the host.
+    finite; it must not write the inputs, which the next doStep then takes as still checked). They raise an
+    exception on bad values; the base class reports it to the host.
     """
 
     preview_in_initialization: bool = False
@@ -170,6 +178,8 @@ class PortSlave(ToolBase):
         self._real_start: list[float] = []
         self._real_slot: dict[int, int] = {}
         self._values: dict[int, Any] = {}
+        """Value reference -> value of each Integer, Boolean and String port, held as int, bool or str (converted
+        where written: :meth:`add_other`, the setters, the adapters' own outputs), so that a get converts nothing."""
         self._parameter_vrs: frozenset[int] = frozenset()
         self.real_values = np.zeros(0)
         self.host_set: set[int] = set()
@@ -183,6 +193,12 @@ class PortSlave(ToolBase):
         self.stepped = False
         """Whether doStep has reached :meth:`step` once (false during the first call of step)."""
         self.failure: str | None = None
+        self._fresh = True
+        """Not stepped and no failure: a read may have to produce the initial point first (see _before_first_step)."""
+        self._steady = False
+        """doStep's fast path is open: initialised without failure, stepped once, and every input known finite
+        (checked by the last checked step, and no value written since whose sum was not finite: set_real sums
+        the values it writes, so the doStep of an unchanged or finite input list skips the per-input check)."""
         self._in = slice(0, 0)
         self._inputs = self.real_values
         self._input_view = memoryview(self._inputs)
@@ -197,6 +213,9 @@ class PortSlave(ToolBase):
         path every time)."""
         self._kind_memo: dict[str, list[int]] = {}
         """Per type (Integer, Boolean, String): the last list of value references found of that type."""
+        self._pick_memo: dict[str, tuple[list[int] | None, Any]] = dict.fromkeys(("Integer", "Boolean", "String"),
+                                                                                 (None, None))
+        """Per type: the last list of value references read and its picker (:meth:`_get_other`)."""
 
     # ---------------------------------------------------------------- declaration
     def _declare(self, name: str, kind: str, causality: str, unit: str | None, description: str) -> Port:
@@ -220,9 +239,14 @@ class PortSlave(ToolBase):
         port.slot = len(self._real_start)
         self._real_start.append(float(start))
         slot = port.slot
-        self._register(port, lambda: self.real_values[slot], lambda v: self.real_values.__setitem__(slot, v))
+        self._register(port, lambda: self.real_values[slot], lambda v: self._set_slot(slot, v))
         self._real_slot[port.value_reference] = slot
         return slot
+
+    def _set_slot(self, slot: int, value: float) -> None:
+        """Write one Real by position (the tool's own variable setters): doStep then checks every input."""
+        self.real_values[slot] = value
+        self._steady = False
 
     def add_vector(
         self,
@@ -251,9 +275,9 @@ class PortSlave(ToolBase):
     def add_other(self, name: str, kind: str, causality: str, description: str, start: Any) -> None:
         """Declare an Integer, Boolean or String port (no unit in FMI 2.0)."""
         port = self._declare(name, kind, causality, None, description)
-        vr = port.value_reference
-        self._values[vr] = start
-        self._register(port, lambda: self._values[vr], lambda v: self._values.__setitem__(vr, v))
+        vr, convert = port.value_reference, _TYPES[kind]
+        self._values[vr] = convert(start)
+        self._register(port, lambda: self._values[vr], lambda v: self._values.__setitem__(vr, convert(v)))
 
     def add_dataclass_parameters(
         self, cls: type, defaults: Any, names: list[str] | None = None, prefix: str = "", role: str = "",
@@ -348,6 +372,7 @@ class PortSlave(ToolBase):
         self.start_time_given = True
 
     def exit_initialization_mode(self) -> None:
+        self._steady = False  # doStep checks everything again
         try:
             for port in self.ports:
                 if port.kind == "Real" and port.causality == PARAMETER:
@@ -358,11 +383,30 @@ class PortSlave(ToolBase):
             self.initial_outputs()
         except Exception as exc:
             self.failure = f"{type(self).__name__}: initialisation failed: {exc}"
+            self._fresh = False
             self.log(self.failure, status=Status.error)
             self._raise_to_host(self.failure, exc)
         self.initialized = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._steady:
+            # initialised, no failure, stepped once, and every input known finite (see _steady): the checks of
+            # _checked_step would all pass, so only the step itself is left
+            try:
+                self.step(current_time, step_size)
+            except Exception as exc:
+                return self._step_failed(current_time, exc)
+            self.time = current_time + step_size
+            return True
+        return self._checked_step(current_time, step_size)
+
+    def _step_failed(self, current_time: float, exc: Exception) -> bool:
+        """Report an exception of :meth:`step` to the host (fmi2Error in the log; doStep returns False: discard)."""
+        self.log(f"{type(self).__name__}: step at t = {current_time!r} s failed: {exc}", status=Status.error)
+        return False
+
+    def _checked_step(self, current_time: float, step_size: float) -> bool:
+        """doStep with every check: state, inputs finite (else refused, state kept), first step."""
         if self.failure is not None or not self.initialized:
             reason = self.failure or "not initialised"
             self.log(f"{type(self).__name__}: cannot step, {reason}", status=Status.error)
@@ -381,10 +425,11 @@ class PortSlave(ToolBase):
         try:
             self.step(current_time, step_size)
         except Exception as exc:
-            self.log(f"{type(self).__name__}: step at t = {current_time!r} s failed: {exc}", status=Status.error)
-            return False
+            return self._step_failed(current_time, exc)
         finally:
-            self.stepped = True
+            # the inputs were found finite and step() does not write them: the next doStep may skip the checks
+            self.stepped = self._steady = True
+            self._fresh = False
         self.time = current_time + step_size
         return True
 
@@ -433,10 +478,15 @@ class PortSlave(ToolBase):
         return plan
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        if vrs == self._set_memo[0] and len(values) == len(vrs):
+        memo = self._set_memo
+        if vrs == memo[0] and len(values) == len(vrs):
             # the host's list of the last call again (it sets the same inputs every step): no look-up
-            self._set_memo[1](values)
+            memo[1](*values)
+            # a sum of floats is finite only if every term is (an overflow makes doStep check for nothing)
+            if not _isfinite(sum(values)):
+                self._steady = False
             return
+        self._steady = False  # a list written for the first time (or with fixed parameters): doStep checks all
         plan = self._plans.get(tuple(vrs)) or self._plan(vrs, "setReal")
         if len(values) != len(vrs):
             raise ValueError(f"setReal: {len(vrs)} value references, {len(values)} values")
@@ -481,35 +531,33 @@ class PortSlave(ToolBase):
                     self.log = own
 
     def get_real(self, vrs: list[int]) -> list[float]:
-        if not self.stepped and self.failure is None:
+        memo = self._get_memo
+        if vrs == memo[0]:
+            return memo[1]()  # remembered only when not fresh: no initial point to produce first
+        if self._fresh:
             self._before_first_step()
-        if vrs == self._get_memo[0]:
-            return self._get_memo[1]()
         plan = self._plans.get(tuple(vrs)) or self._plan(vrs, "getReal")
-        self._get_memo = (list(vrs), self._reader(plan[0]))
+        if not self._fresh:
+            self._get_memo = (list(vrs), self._reader(plan[0]))
         return self.real_values[plan[0]].tolist()
 
     def _reader(self, index: slice | np.ndarray) -> Any:
-        """``() -> list of float``: the Reals at ``index`` (a slice: a view taken once, ~0.4 µs less per call)."""
+        """``() -> list of float``: the Reals at ``index`` (a slice: a view taken once, ~0.4 µs less per call, read
+        through a memoryview, whose tolist is ~50 ns faster than numpy's for the same doubles)."""
         if isinstance(index, slice):
-            return self.real_values[index].tolist
+            return memoryview(self.real_values[index]).tolist
         real = self.real_values
         return lambda: real[index].tolist()
 
     def _writer(self, index: slice | np.ndarray, n: int) -> Any:
-        """``(values) -> None``: write ``n`` Reals at ``index``; a slice through a compiled ``struct`` of n
-        native doubles (the same IEEE bits as numpy's assignment, in half the time for a list of floats)."""
+        """``(*values) -> None``: write ``n`` Reals at ``index``; a slice through a compiled ``struct`` of n
+        native doubles (the same IEEE bits as numpy's assignment, in half the time for a list of floats), bound
+        by ``functools.partial`` (no Python frame per call)."""
         real = self.real_values
         if isinstance(index, slice):
-            pack, offset = struct.Struct(f"{n}d").pack_into, 8 * int(index.start)
-            return lambda values: pack(real, offset, *values)
-        return lambda values: real.__setitem__(index, values)
-
-    def _other(self, kind: str, vrs: list[int]) -> None:
-        """Checks before a get of Integer, Boolean or String values."""
-        if not self.stepped and self.failure is None:
-            self._before_first_step()
-        self._check_kind(kind, vrs)
+            # into a byte view of the array: its buffer is cheaper to take per call than the array's own
+            return functools.partial(struct.Struct(f"{n}d").pack_into, memoryview(real).cast("B"), 8 * int(index.start))
+        return lambda *values: real.__setitem__(index, list(values))
 
     def _check_kind(self, kind: str, vrs: list[int]) -> None:
         if vrs == self._kind_memo.get(kind):
@@ -519,17 +567,33 @@ class PortSlave(ToolBase):
                 self._raise_to_host(f"{type(self).__name__}: value reference {vr} is not a {kind} variable", None)
         self._kind_memo[kind] = list(vrs)
 
+    def _get_other(self, kind: str, vrs: list[int]) -> list[Any]:
+        """A get of Integer, Boolean or String values without the remembered picker: checks (the initial point
+        first if fresh), then, once not fresh, remembers the list and its picker (``(values) -> tuple`` of the
+        values of ``vrs`` in :attr:`_values`) as the last list of that type (a host reads the same every step)."""
+        if self._fresh:
+            self._before_first_step()
+        self._check_kind(kind, vrs)
+        keys = tuple(vrs)
+        # (an itemgetter of one key returns the value, not a tuple; of none, it cannot be made)
+        pick: Any = operator.itemgetter(*keys) if len(keys) > 1 else lambda values: tuple(map(values.__getitem__, keys))
+        if not self._fresh:
+            self._pick_memo[kind] = (list(vrs), pick)
+        return list(pick(self._values))
+
+    # the remembered list: one frame per call, no comprehension (a function call of its own before Python 3.12)
+    # and no conversion (see _values): the host reads the controller's Integer outputs at every step
     def get_integer(self, vrs: list[int]) -> list[int]:
-        self._other("Integer", vrs)
-        return [int(self._values[vr]) for vr in vrs]
+        memo = self._pick_memo["Integer"]
+        return list(memo[1](self._values)) if vrs == memo[0] else self._get_other("Integer", vrs)
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
-        self._other("Boolean", vrs)
-        return [bool(self._values[vr]) for vr in vrs]
+        memo = self._pick_memo["Boolean"]
+        return list(memo[1](self._values)) if vrs == memo[0] else self._get_other("Boolean", vrs)
 
     def get_string(self, vrs: list[int]) -> list[str]:
-        self._other("String", vrs)
-        return [str(self._values[vr]) for vr in vrs]
+        memo = self._pick_memo["String"]
+        return list(memo[1](self._values)) if vrs == memo[0] else self._get_other("String", vrs)
 
     def _set_other(self, kind: str, vrs: list[int], values: list[Any]) -> None:
         self._check_kind(kind, vrs)

@@ -166,6 +166,8 @@ class MPC(_ports.PortSlave):
         self._snapshot: np.ndarray | None = None
         self._Ts = s.Ts
         self._solve_every = 0
+        self._multiple: int | None = None
+        """Mpc.step's ``multiple``: solve_every when >= 1, else None (from Ts), fixed at initialisation."""
         self._solves = 0
         self.settings = None
         self.params = None
@@ -237,6 +239,7 @@ class MPC(_ports.PortSlave):
             raise errors.ParameterError(owner="MPC", parameter="solve_every",
                                         problem=f"must be >= 0 (0: from Ts), got {solve_every}")
         self.params, self.settings, self._solve_every, self._Ts = vehicle, settings, solve_every, settings.Ts
+        self._multiple = solve_every if solve_every >= 1 else None
         self._snapshot = None
         self._warned_inconsistent = False
         if self.value("preview"):
@@ -277,20 +280,25 @@ class MPC(_ports.PortSlave):
     _last_result = None
 
     def step(self, current_time: float, step_size: float) -> None:
-        multiple = self._solve_every if self._solve_every >= 1 else None
         if not self.stepped:
-            n = self._solve_every or max(1, round(self._Ts / step_size))
-            if abs(n * step_size - self._Ts) > 1e-12 * max(1.0, self._Ts):
-                self.log(f"MPC: the first command used the QP for Ts = {self._Ts!r} s, later ones use the MPC step "
-                         f"{n} x {step_size!r} s = {n * step_size!r} s (set Ts = solve_every * h to avoid this)",
-                         status=Status.warning)
+            self._check_first_step(step_size)
         t = None
         trajectory = self.trajectory
         if trajectory is not None:
             t = current_time + step_size
             if not self._warned_inconsistent:
                 self._check_reference_inputs(trajectory, t)
-        self._write(self.controller.step(step_size, *self._views, multiple=multiple, t=t))
+        # multiple and t by position (Mpc.step's last two parameters): no keyword arguments per call; _write
+        # returns at once for the held result between solves
+        self._write(self.controller.step(step_size, *self._views, self._multiple, t))
+
+    def _check_first_step(self, step_size: float) -> None:
+        """Warn if the first command's QP (for Ts) differs from the MPC step of the steps, n·h."""
+        n = self._solve_every or max(1, round(self._Ts / step_size))
+        if abs(n * step_size - self._Ts) > 1e-12 * max(1.0, self._Ts):
+            self.log(f"MPC: the first command used the QP for Ts = {self._Ts!r} s, later ones use the MPC step "
+                     f"{n} x {step_size!r} s = {n * step_size!r} s (set Ts = solve_every * h to avoid this)",
+                     status=Status.warning)
 
     def _check_reference_inputs(self, trajectory: reference.Reference, t: float) -> None:
         """Warn once if ref_pos/vel/acc differ from the trajectory description at t (the preview's stage 0)."""

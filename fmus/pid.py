@@ -90,7 +90,7 @@ class PID(_ports.PortSlave):
         self._x = r[self._controller_in]
         self._views = (self._x[0:12], self._x[12:18], self._x[18:22], self._x[22:26], self._x[26:30])
         self._out_omega = r[self._omega]
-        self._vr = {n: self.port[n].value_reference for n in ("status", "saturated")}
+        self._status_vr, self._saturated_vr = (self.port[n].value_reference for n in ("status", "saturated"))
         self._snapshot: np.ndarray | None = None
         self._Ts = 0.01
         self.params = None
@@ -127,9 +127,10 @@ class PID(_ports.PortSlave):
 
     # ---------------------------------------------------------------- step
     def _write(self, result: object) -> None:
-        self._out_omega[:] = result.omega
-        self._values[self._vr["status"]] = int(result.status)
-        self._values[self._vr["saturated"]] = bool(result.saturated)
+        self._out_omega[...] = result.omega  # [...] =: numpy's fastest copy into a view
+        values = self._values
+        values[self._status_vr] = int(result.status)
+        values[self._saturated_vr] = bool(result.saturated)
 
     def step(self, current_time: float, step_size: float) -> None:
         if not self.stepped and abs(step_size - self._Ts) > 1e-12 * max(1.0, self._Ts):

@@ -117,6 +117,5 @@ class UUVPlant(_ports.PortSlave):
     def step(self, current_time: float, step_size: float) -> None:
         sim = self._sim
         sim.t = current_time
-        sim.step(step_size, self._u_omega, self._u_force, self._u_torque)
-        self._y_x[...] = sim.x
+        self._y_x[...] = sim.step(step_size, self._u_omega, self._u_force, self._u_torque)  # the new state
         self._y_omega[...] = sim.omega_applied

@@ -60,7 +60,8 @@ class Reference(_ports.PortSlave):
                 self.depends(f"{group}[{i}]", initial=("kind", *kind_params))
         self.seal_ports()
         self._y = self.real_values[self._out]
-        self._rows = self._y.reshape(3, 4)  # pos, vel, acc: views, one copy each per step
+        rows = self._y.reshape(3, 4)
+        self._rows = (rows[0], rows[1], rows[2])  # pos, vel, acc: views, one copy each per step
         self.reference = None
 
     def initialize(self) -> None:
@@ -71,8 +72,8 @@ class Reference(_ports.PortSlave):
         self._write(self.start_time)
 
     def _write(self, t: float) -> None:
-        rows = self._rows
-        rows[0], rows[1], rows[2] = self.reference.evaluate(t)
+        pos, vel, acc = self._rows
+        pos[...], vel[...], acc[...] = self.reference.evaluate(t)  # [...] =: numpy's fastest copy into a view
 
     def step(self, current_time: float, step_size: float) -> None:
         # outputs at the end of the step

@@ -154,5 +154,6 @@ class Sensors(_ports.PortSlave):
 
     def step(self, current_time: float, step_size: float) -> None:
         # the first step continues from the reading at t0 last made by initial_outputs
-        self._out[:] = self.sensors.measure(current_time + step_size, self._truth)
-        self._stamp_out[:] = self.sensors.stamps
+        sensors = self.sensors
+        self._out[...] = sensors.measure(current_time + step_size, self._truth)  # [...] =: numpy's fastest copy
+        self._stamp_out[...] = sensors.stamps

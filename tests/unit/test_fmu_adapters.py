@@ -213,7 +213,12 @@ def _base_exponents(unit: str) -> dict[str, int]:
 
 @pytest.mark.parametrize("unit", sorted(set(_ports.UNITS) - {"1"}))
 def test_unit_table_matches_the_unit_names(unit: str) -> None:
-    assert _ports.UNITS[unit] == _base_exponents(unit)
+    if re.search(r"\d\.\d", unit):
+        # a fractional power (fmus.sensors adds its random-walk densities, m/s0.5, when imported): FMI 2.0's
+        # integer base-unit exponents cannot say it, so it is declared without a BaseUnit
+        assert _ports.UNITS[unit] == {}
+    else:
+        assert _ports.UNITS[unit] == _base_exponents(unit)
 
 
 @pytest.mark.parametrize("cls", [UUVPlant, Disturbance])
