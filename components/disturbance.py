@@ -148,13 +148,18 @@ class DisturbanceGenerator:
             specs = list(channels)
         self.channels: tuple[ChannelSpec, ...] = tuple(specs)
         self.seed = int(seed)
-        streams = np.random.SeedSequence(self.seed).spawn(6)
-        self._noise = [
-            GaussMarkov(s.noise_sigma, s.noise_tau, noise_dt, np.random.default_rng(stream))
-            if s.noise_sigma > 0
-            else None
-            for s, stream in zip(self.channels, streams, strict=True)
-        ]
+        if self.seed < 0:
+            raise ParameterError(owner="DisturbanceGenerator", parameter="seed", problem=f"must be >= 0, got {seed}")
+        self._noise: list[GaussMarkov | None] = [None] * 6
+        if any(s.noise_sigma > 0 for s in self.channels):
+            # numpy.random only for noise (~10 ms of an FMU's start to import; issue 13): the same streams
+            streams = np.random.SeedSequence(self.seed).spawn(6)
+            self._noise = [
+                GaussMarkov(s.noise_sigma, s.noise_tau, noise_dt, np.random.default_rng(stream))
+                if s.noise_sigma > 0
+                else None
+                for s, stream in zip(self.channels, streams, strict=True)
+            ]
 
     def evaluate(self, t: float) -> NDArray[np.float64]:
         """(6,) [force (N, inertial), torque (N·m, body)] at time t (s)."""

@@ -125,17 +125,32 @@ def declared_bounds(interface: Any) -> dict[str, Bound]:
     st = os.stat(path)
     key = (str(path), st.st_size, st.st_mtime_ns)
     if key not in _BOUNDS_CACHE:
-        _BOUNDS_CACHE[key] = _read_bounds(Path(path))
+        _BOUNDS_CACHE[key] = _kept_bounds(Path(path))
     return _BOUNDS_CACHE[key]
 
 
+def _kept_bounds(path: Path) -> dict[str, Bound]:
+    """:func:`_read_bounds`, or its copy kept from an earlier run of the same FMU content and this module's code
+    (:func:`orchestration.fmu_cache.kept`; spares reading fmpy's description, issue 13)."""
+    from . import fmu_cache, interface
+
+    def accept(copy: Any) -> bool:
+        return isinstance(copy, dict) and all(isinstance(k, str) and isinstance(b, tuple) and len(b) == 2
+                                              for k, b in copy.items())
+
+    name = "bounds-" + fmu_cache.code_key([__file__, interface.__file__])   # FMI_TYPES is interface's
+    try:
+        return fmu_cache.kept(path, name, lambda: _read_bounds(path), accept)
+    except (ScenarioError, OSError):  # load_interface has reported a bad file already; nothing is kept
+        return {}
+
+
 def _read_bounds(path: Path) -> dict[str, Bound]:
+    """Variable name -> (min, max) from fmpy's description of the FMU file ``path`` (raises as
+    :func:`~orchestration.interface.read_model_description`)."""
     from .interface import FMI_TYPES, read_model_description
 
-    try:
-        md = read_model_description(path)
-    except (ScenarioError, OSError):  # load_interface has reported a bad file already
-        return {}
+    md = read_model_description(path)
     out: dict[str, Bound] = {}
     for v in md.modelVariables:
         kind = {"integer": int, "real": float}.get(FMI_TYPES.get(v.type, ("other", None))[0])

@@ -423,20 +423,30 @@ def _sweep(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- entry points
 
 SUBCOMMANDS = (_add_run, _add_inspect, _add_validate, _add_export_ssp, _add_compare, _add_sweep)
+COMMAND_NAMES = ("run", "inspect", "validate", "export-ssp", "compare", "sweep")
+"""The name of each of :data:`SUBCOMMANDS`, in order."""
 
 
-def parser() -> argparse.ArgumentParser:
-    """The ``uuv-cosim`` argument parser with every sub-command."""
+def parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``uuv-cosim`` argument parser with every sub-command, or with ``command``'s alone when it names one
+    (what :func:`main` builds for a command line that starts with it: a run's start declares no other
+    sub-command's options, ~2 ms; issue 13)."""
     p = argparse.ArgumentParser(prog="uuv-cosim", description="FMI co-simulation master on fmpy")
-    sub = p.add_subparsers(dest="command", required=True)
-    for add in SUBCOMMANDS:
-        add(sub)
+    alone = command in COMMAND_NAMES
+    # alone, the usage line names every sub-command still, as argparse writes it for the full parser
+    sub = p.add_subparsers(dest="command", required=True,
+                           **({"metavar": "{" + ",".join(COMMAND_NAMES) + "}"} if alone else {}))
+    for name, add in zip(COMMAND_NAMES, SUBCOMMANDS, strict=True):
+        if not alone or name == command:
+            add(sub)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``uuv-cosim``; returns the exit status (an invalid input prints one line, status 2)."""
-    args = parser().parse_args(argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    # the top-level parser has no option but -h: a command line naming a sub-command starts with its name
+    args = parser(words[0] if words else None).parse_args(words)
     signals.install()  # SIGTERM (batch schedulers, timeout) is handled like SIGINT by every command
     try:
         return int(args.handler(args))

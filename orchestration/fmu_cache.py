@@ -20,11 +20,15 @@ Only FMUs whose ``generationTool`` starts with ``PythonFMU`` are cached: they re
 resources and never write them. Any other FMU (a C FMU may keep state in its folder, and costs
 little to extract) keeps fmpy's temporary folder.
 
-The parsed model description of any FMU is kept there too (:func:`model_description`): fmpy's parsing of
-the XML costs 3-4 ms per FMU (~17 ms for S1's five), loading its pickled copy ~0.5 ms. It is stored as
-``CACHE/<sha256 of the FMU file>/model-description-<key>.pickle`` (key: fmpy's and Python's versions), so
-a changed FMU (another SHA-256) or another fmpy never gets a stale description; it is written through a
-temporary file and a rename, and read back only when it unpickles to a model description.
+What is parsed from any FMU's model description is kept there too (:func:`kept`): fmpy's parsed description
+(:func:`model_description`; parsing the XML costs 3-4 ms per FMU, loading its pickled copy ~0.5 ms with fmpy's
+attrs classes), and the master's own reading of it, the interface and the declared bounds (callers in
+:mod:`.interface` and :mod:`.checks`; ~0.2 ms per FMU, without importing fmpy: ~10 ms of S1's start). Each
+is stored as ``CACHE/<sha256 of the FMU file>/<name>-<key>.pickle``, the key naming what produced it (fmpy's
+and Python's versions, the digest of the module that computed it), so a changed FMU (another SHA-256), another
+fmpy or changed code never gets a stale copy; it is written through a temporary file and a rename, so a
+concurrent or killed run never sees half of one, and read back only when it unpickles to what its caller
+expects (anything else is computed and written again).
 
 The cache is ``$UUV_COSIM_FMU_CACHE``, else ``$XDG_CACHE_HOME/uuv-cosim/fmus``, else
 ``~/.cache/uuv-cosim/fmus``; ``UUV_COSIM_FMU_CACHE=off`` (or a folder that cannot be written)
@@ -41,11 +45,12 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CACHE_ENV", "MARKER", "MAX_AGE_DAYS", "cache_root", "extract", "model_description", "release"]
+__all__ = ["CACHE_ENV", "MARKER", "MAX_AGE_DAYS", "cache_root", "code_key", "extract", "kept", "model_description",
+           "release"]
 
 CACHE_ENV = "UUV_COSIM_FMU_CACHE"
 MARKER = ".uuv-cosim-extracted"
@@ -159,14 +164,58 @@ def release(unzipdir: str | Path) -> None:
     shutil.rmtree(key, ignore_errors=True)
 
 
-def _description_file(root: Path, fmu: Path) -> Path:
-    """Where the pickled model description of ``fmu`` is kept (keyed by its content, fmpy and Python)."""
-    import fmpy
+def code_key(sources: Sequence[str | Path], *parts: str) -> str:
+    """A key naming what computes a kept copy: the digests of the computing modules' files ``sources`` (each read
+    once per process while its size and mtime stay the same), fmpy's installed version, Python's, and ``parts``."""
+    from .dist_version import installed_version
 
+    digests = [_source_digest(source) for source in sources]
+    text = "-".join((*parts, f"fmpy{installed_version('fmpy')}", f"py{sys.version_info[0]}.{sys.version_info[1]}",
+                     *digests))
+    return text.replace(os.sep, "_")
+
+
+def _source_digest(source: str | Path) -> str:
+    """The first 16 hex digits of the SHA-256 of the file ``source``, remembered while its size and mtime stay."""
+    st = os.stat(source)
+    seen = (str(source), st.st_size, st.st_mtime_ns)
+    digest = _SOURCE_DIGESTS.get(seen)
+    if digest is None:
+        import hashlib
+
+        with open(source, "rb") as f:
+            digest = _SOURCE_DIGESTS[seen] = hashlib.sha256(f.read()).hexdigest()[:16]
+    return digest
+
+
+_SOURCE_DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
+def kept(fmu: str | Path, name: str, compute: Callable[[], Any], accept: Callable[[Any], bool]) -> Any:
+    """``compute()`` (something read from the FMU file ``fmu``), or its copy kept from an earlier run.
+
+    ``name`` names the copy among the entry's files (with :func:`code_key`: what computed it, so that no other
+    code reads it). The copy is written when the cache is on and writable; a copy that cannot be read, or for
+    which ``accept(copy)`` is false, is replaced by a new ``compute()``. Errors of ``compute`` propagate
+    unchanged, and nothing is kept then.
+    """
     from .observers import file_sha256
 
-    version = f"fmpy{fmpy.__version__}-py{sys.version_info[0]}.{sys.version_info[1]}".replace(os.sep, "_")
-    return root / file_sha256(fmu)[:32] / f"model-description-{version}.pickle"
+    root = cache_root()
+    try:
+        path = root / file_sha256(fmu)[:32] / f"{name}.pickle" if root is not None else None
+    except OSError:
+        path = None
+    if path is not None:
+        with contextlib.suppress(Exception):   # missing, truncated, foreign: compute it again
+            with open(path, "rb") as f:
+                copy = pickle.load(f)
+            if accept(copy):
+                return copy
+    value = compute()
+    if path is not None:
+        _store(path, value)
+    return value
 
 
 def model_description(fmu: str | Path, read: Callable[[str], Any]) -> Any:
@@ -176,24 +225,13 @@ def model_description(fmu: str | Path, read: Callable[[str], Any]) -> Any:
     an ``fmpy.model_description.ModelDescription``, is replaced by a new ``read``. Errors of ``read``
     propagate unchanged.
     """
+    import fmpy
     from fmpy.model_description import ModelDescription
 
     fmu = Path(fmu)
-    root = cache_root()
-    try:
-        path = _description_file(root, fmu) if root is not None else None
-    except OSError:
-        path = None
-    if path is not None:
-        with contextlib.suppress(Exception):   # missing, truncated, foreign: read the FMU again
-            with open(path, "rb") as f:
-                md = pickle.load(f)
-            if isinstance(md, ModelDescription):
-                return md
-    md = read(str(fmu))
-    if path is not None:
-        _store(path, md)
-    return md
+    version = f"fmpy{fmpy.__version__}-py{sys.version_info[0]}.{sys.version_info[1]}".replace(os.sep, "_")
+    return kept(fmu, f"model-description-{version}", lambda: read(str(fmu)),
+                lambda md: isinstance(md, ModelDescription))
 
 
 def _store(path: Path, md: Any) -> None:

@@ -30,6 +30,7 @@ __all__ = [
     "archive_platforms",
     "binary_name",
     "interface_from_model_description",
+    "kept_interface",
     "load_interface",
     "missing_binary",
     "platform_folder",
@@ -318,7 +319,8 @@ def _read_model_description(p: Path) -> Any:
 
 
 def load_interface(path: str | Path, *, cosimulation: bool = True) -> FMUInterface:
-    """Read an FMU's model description (cached by path, size and modification time).
+    """An FMU's interface, read from its model description once per process (cached by path, size and
+    modification time) and kept between runs per FMU content (:func:`kept_interface`).
 
     ``cosimulation=False`` also reads an FMU without co-simulation interface (``inspect``).
 
@@ -333,8 +335,25 @@ def load_interface(path: str | Path, *, cosimulation: bool = True) -> FMUInterfa
     st = os.stat(p)
     key = (str(p), st.st_size, st.st_mtime_ns, cosimulation)
     if key not in _CACHE:
-        _CACHE[key] = interface_from_model_description(read_model_description(p), p, cosimulation=cosimulation)
+        _CACHE[key] = kept_interface(p, cosimulation=cosimulation)
     return _CACHE[key]
+
+
+def kept_interface(path: Path, *, cosimulation: bool = True) -> FMUInterface:
+    """The interface of the FMU file ``path`` (:func:`interface_from_model_description`), or its copy kept by
+    :func:`orchestration.fmu_cache.kept` from an earlier run of the same FMU content, this module's code and
+    fmpy: loading the copy (~0.2 ms) spares reading fmpy's description and importing fmpy before the FMUs load
+    (issue 13). ``path`` is the interface's :attr:`FMUInterface.path` whichever file the copy was made from.
+    """
+    from . import fmu_cache
+
+    def compute() -> FMUInterface:
+        return interface_from_model_description(read_model_description(path), path, cosimulation=cosimulation)
+
+    name = "interface-" + fmu_cache.code_key([__file__], "cs" if cosimulation else "any")
+    itf = fmu_cache.kept(path, name, compute, lambda copy: isinstance(copy, FMUInterface))
+    itf.path = path
+    return itf
 
 
 def read_units(fmu: str | Path) -> dict[str, dict[str, float]]:

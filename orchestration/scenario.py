@@ -784,8 +784,9 @@ def apply_overrides(
     seed: int | None = None,
     delay_inputs: Sequence[str] | None = None,
     no_feedthrough: Sequence[str] | None = None,
+    in_place: bool = False,
 ) -> Scenario:
-    """Return a copy of ``sc`` with command-line style overrides applied.
+    """``sc`` with command-line style overrides applied, on a copy unless ``in_place``.
 
     Parameters
     ----------
@@ -803,8 +804,11 @@ def apply_overrides(
         ``component.input`` names added to ``simulation.delay_inputs`` (``--delay-input``).
     no_feedthrough : sequence of str, optional
         Components whose outputs depend on no input directly (``direct_feedthrough = false``).
+    in_place : bool, optional
+        Apply them to ``sc`` itself and return it (a scenario no one else holds, such as
+        :func:`load_scenario`'s own: a deep copy of the whole scenario costs ~2 ms of a run's start; issue 13).
     """
-    out = copy.deepcopy(sc)
+    out = sc if in_place else copy.deepcopy(sc)
     record: dict[str, Any] = {}
     for comp, path in (replace or {}).items():
         _replace(out, comp, str(path), Path.cwd(), "--replace")
@@ -812,9 +816,9 @@ def apply_overrides(
     record.update(_loop_overrides(out, delay_inputs, no_feedthrough))
     for key, value in (set_values or {}).items():
         if split_text(key) is None:
-            raise ScenarioError(f"--set expects component.variable=value, got '{key}'", file=sc.file,
+            raise ScenarioError(f"--set expects component.variable=value, got '{key}'", file=out.file,
                                 variable=key)
-        comp, var = split_name(key, sc.components, sc.file, "--set")  # the longest component name, or quoted
+        comp, var = split_name(key, out.components, out.file, "--set")  # the longest component name, or quoted
         _set_start(out, comp, var, value, "--set")
         record.setdefault("set", {})[key] = value
     sim = out.simulation
@@ -828,13 +832,13 @@ def apply_overrides(
         sim.start = float(start)
         record["start"] = sim.start
     if algorithm is not None:
-        sim.algorithm = normalize_algorithm(algorithm, sc.file)
+        sim.algorithm = normalize_algorithm(algorithm, out.file)
         record["algorithm"] = sim.algorithm
     if seed is not None:
         sim.seed = int(seed)
         record["seed"] = sim.seed
-    _check_simulation(sim, sc.file)
-    out.overrides = {**sc.overrides, **record}
+    _check_simulation(sim, out.file)
+    out.overrides = {**out.overrides, **record}
     return out
 
 
@@ -1061,9 +1065,8 @@ def load_scenario(
     sc.sha256 = sha
     if variant is not None:
         sc = apply_variant(sc, variant)
-    return apply_overrides(sc, set_values=set_values, replace=replace, step=step, stop=stop,
-                           algorithm=algorithm, seed=seed, delay_inputs=delay_inputs,
-                           no_feedthrough=no_feedthrough)
+    return apply_overrides(sc, set_values=set_values, replace=replace, step=step, stop=stop, algorithm=algorithm,
+                           seed=seed, delay_inputs=delay_inputs, no_feedthrough=no_feedthrough, in_place=True)
 
 
 def load_any(path: str | Path, variant: str | None = None, **overrides: Any) -> Scenario:

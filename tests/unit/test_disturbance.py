@@ -66,3 +66,35 @@ def test_bad_channel_parameters() -> None:
         ChannelSpec(ramp_duration=-1.0)
     with pytest.raises(ParameterError, match="sine_amplitude"):
         ChannelSpec(sine_amplitude=math.nan)
+
+
+def test_noise_streams_are_the_seed_sequence_spawns() -> None:
+    """Channel i's noise is GaussMarkov on default_rng(SeedSequence(seed).spawn(6)[i]), whichever channels are noisy."""
+    spec = {"force2": ChannelSpec(noise_sigma=0.2, noise_tau=0.3),
+            "torque3": ChannelSpec(noise_sigma=0.1, noise_tau=1.0)}
+    gen = DisturbanceGenerator(spec, seed=11, noise_dt=0.01)
+    streams = np.random.SeedSequence(11).spawn(6)
+    expected = {i: GaussMarkov(s.noise_sigma, s.noise_tau, 0.01, np.random.default_rng(streams[i]))
+                for i, s in ((1, spec["force2"]), (5, spec["torque3"]))}
+    for k in range(300):
+        t = k * 0.01
+        out = gen.evaluate(t)
+        assert out[1] == expected[1].value(t) and out[5] == expected[5].value(t)
+        assert out[0] == out[2] == out[3] == out[4] == 0.0
+
+
+def test_no_noise_no_random_module_and_seed_still_checked() -> None:
+    """Without a noisy channel numpy.random is never imported (an FMU's start, issue 13); a negative seed is refused
+    either way, as numpy's SeedSequence refuses it."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from components.disturbance import ChannelSpec, DisturbanceGenerator; "
+            "g = DisturbanceGenerator({'force3': ChannelSpec(sine_amplitude=0.3, sine_frequency=0.5)}, seed=1); "
+            "v = g.evaluate(1.0); assert abs(v[2] - 0.3 * __import__('math').sin(0.5)) < 1e-15, v; "
+            "print('numpy.random' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+    for spec in ({}, {"torque1": ChannelSpec(noise_sigma=0.2, noise_tau=0.3)}):
+        with pytest.raises(ParameterError, match="seed"):
+            DisturbanceGenerator(spec, seed=-1)

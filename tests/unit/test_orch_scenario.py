@@ -123,6 +123,24 @@ def test_overrides_set_replace_step_algorithm(scenario_file, tmp_path, monkeypat
         load_scenario(scenario_file(), replace={"controller": "missing.fmu"})
 
 
+
+def test_overrides_of_a_load_change_only_its_scenario(scenario_file):
+    """load_scenario applies its overrides to the scenario it parsed (no copy); apply_overrides copies."""
+    from orchestration.scenario import apply_overrides
+
+    p = scenario_file()
+    sc = load_scenario(p, variant="baseline", set_values={"plant.m": 3.0, "plant.x0[3]": -2.0}, seed=9)
+    assert sc.components["plant"].start_values == {"m": 3.0, "x0[3]": -2.0}
+    assert sc.variants["baseline"]["start_values"] == {"plant": {"m": 2.0}}   # the variant's table unchanged
+    assert (sc.simulation.seed, sc.overrides["seed"]) == (9, 9)
+    plain = load_scenario(p)
+    assert plain.components["plant"].start_values == {"m": 1.12, "x0[3]": -1.0} and plain.simulation.seed == 7
+    assert plain.overrides == {}
+    copied = apply_overrides(plain, set_values={"plant.m": 5.0}, stop=1.0)
+    assert copied.components["plant"].start_values["m"] == 5.0 and copied.simulation.stop == 1.0
+    assert plain.components["plant"].start_values["m"] == 1.12 and plain.simulation.stop == 2.0
+    assert plain.overrides == {} and copied.overrides == {"set": {"plant.m": 5.0}, "stop": 1.0}
+
 def test_parse_assignment_reads_toml_literals():
     assert parse_assignment("plant.m=1.5") == ("plant.m", 1.5)
     assert parse_assignment("obs.extended=false") == ("obs.extended", False)
