@@ -42,6 +42,7 @@ CASES: dict[str, tuple[str, str | None, str]] = {
     "gs isolated, one CPU": ("gauss-seidel", "all", "one-cpu"),
     "gs isolated, placement off": ("gauss-seidel", "all", "off"),
     "gs isolated, one worker group": ("gauss-seidel", "all:w", "on"),
+    "gs MPC isolated": ("gauss-seidel", "controller", "on"),
     "jacobi in-process": ("jacobi", None, "on"),
     "jacobi isolated": ("jacobi", "all", "on"),
     "jacobi isolated, placement off": ("jacobi", "all", "off"),

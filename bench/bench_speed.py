@@ -33,6 +33,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import timeit
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -169,6 +170,55 @@ def bench_inprocess(repeats: int) -> tuple[dict[str, list[tuple[float, float]]],
     return round_robin({"orchestrated": orchestrated, "plain": plain}, repeats), last["result"]
 
 
+def fmi_floor(repeats: int = 7, number: int = 2000) -> dict[str, float]:
+    """What the FMI boundary alone costs S1 per base step, in one process (the floor of orchestrated / plain).
+
+    One S1 run through FMU slaves that count their FMI calls (a batched get or set of one type is one call,
+    ``doStep`` one); at the end of the loop each slave's own batched get of its outputs, alone (the bound
+    ctypes call into pythonfmu's C++ wrapper, which calls the FMU's Python ``get_real`` and returns), timed
+    ``number`` times, best of ``repeats``. That call does next to nothing behind the boundary, so its time is
+    the boundary's cost per call, which ``doStep`` and ``set`` pay too (the same path in the wrapper:
+    ``PyGILState_Ensure``, argument lists built, ``PyObject_CallMethod``, ``clearLogBuffer``).
+
+    Returns ``calls`` (FMI calls per base step), ``call_us`` (median over the FMUs of the best time of one
+    such get, µs), ``floor_us`` (their product, µs per base step), ``steps`` (base steps of the run).
+    """
+    from orchestration import load_scenario, run
+    from orchestration.slave import FMUSlave
+
+    counts: dict[str, int] = {"calls": 0}
+    costs: list[float] = []
+
+    class Counting(FMUSlave):
+        def get(self) -> None:
+            counts["calls"] += 1 if self._get_direct is not None else len(self._get_plan)
+            super().get()
+
+        def set(self) -> None:
+            counts["calls"] += 1 if self._set_direct is not None else len(self._set_plan)
+            super().set()
+
+        def step(self, t: float, h: float) -> bool:
+            counts["calls"] += 1
+            return super().step(t, h)
+
+        def close(self) -> None:
+            if self._get_direct is not None and self.time > 0.0:
+                f, args = self._get_direct, self._get_args
+                best = min(timeit.repeat(lambda: f(*args), number=number, repeat=repeats)) / number
+                costs.append(best * 1e6)
+            super().close()
+
+    sc = load_scenario(S1)
+    result = run(sc, slave_factory=lambda name, inst, fmu: Counting(name, fmu, inst.interface))
+    if not result.ok or not costs:
+        raise RuntimeError(f"S1 (counting FMI calls) failed: {result.fault}")
+    steps = round((sc.simulation.stop - sc.simulation.start) / sc.simulation.step)
+    calls = counts["calls"] / steps
+    call_us = statistics.median(costs)
+    return {"calls": calls, "call_us": call_us, "floor_us": calls * call_us, "steps": steps}
+
+
 WRITE_PROBE = """
 import sys, time, json, numpy as np
 import orchestration  # what a run has imported before it writes its results
@@ -301,8 +351,16 @@ def _verdict(value: float, limit: float, smaller: bool = True) -> str:
     return "met" if ok else "**not met**"
 
 
+def floor_row(floor: dict[str, float], plain_s: float) -> str:
+    """The table row of :func:`fmi_floor` against the plain loop's median wall time ``plain_s`` (s)."""
+    per_run = floor["floor_us"] * 1e-6 * floor["steps"]
+    return (f"| the FMI boundary alone (pythonfmu): S1's FMI calls per base step x one call with nothing behind it "
+            f"| — | {floor['calls']:.1f} x {floor['call_us']:.2f} µs = {floor['floor_us']:.0f} µs per base step, "
+            f"{per_run:.2f} s per run: (plain + that) / plain = {(plain_s + per_run) / plain_s:.2f} | — |")
+
+
 def speed_section(cli: dict, tools: dict, inproc: dict, write: dict, sweep: tuple[float, int], repeats: int,
-                  load: str) -> str:
+                  load: str, floor: dict[str, float]) -> str:
     walls = {k: [s[0] for s in v] for k, v in cli.items()}
     cpus = {k: [s[3] for s in v] for k, v in cli.items()}
     first = [s[1] for s in cli["no-plots"] + cli["default"]]
@@ -334,6 +392,7 @@ def speed_section(cli: dict, tools: dict, inproc: dict, write: dict, sweep: tupl
         f"| orchestrated / plain loop (`components.closed_loop.simulate`), one process, S1 | <= 1.10 | "
         f"{ratio_wall:.2f} wall ({med(o_wall):.2f} / {med(p_wall):.2f} s), {ratio_cpu:.2f} CPU | "
         f"{_verdict(ratio_wall, 1.10)} |",
+        floor_row(floor, med(p_wall)),
         *component_rows(),
         f"| sweeps: S1 runs per minute on two workers ({sweep[1]} runs, cluster start included) | >= 60 | "
         f"{sweep[0]:.1f} | {_verdict(sweep[0], 60.0, False)} |",
@@ -347,7 +406,13 @@ def speed_section(cli: dict, tools: dict, inproc: dict, write: dict, sweep: tupl
         f"system): default {spread(cpus['default'])}, `--no-plots` {spread(cpus['no-plots'])}; "
         + "; ".join(f"{k} (S1 SSP, Jacobi) {spread(v)}" for k, v in tool_walls.items()) + ".",
         f"In one process: orchestrated S1 {spread(o_wall)} s wall, {spread(o_cpu)} s CPU; plain loop "
-        f"{spread(p_wall)} s wall, {spread(p_cpu)} s CPU (instantiation to cleanup, nothing written).",
+        f"{spread(p_wall)} s wall, {spread(p_cpu)} s CPU (instantiation to cleanup, nothing written). "
+        "The boundary row (`fmi_floor`) counts S1's FMI calls per base step (a batched get or set of one type is "
+        "one call, doStep one) and times each FMU's own get alone at the end of the run: a call with next to "
+        "nothing behind pythonfmu's C++ wrapper, whose path doStep and set take too. An orchestrated run does the "
+        "components' work plus these calls; the plain loop does the same work plus its own bookkeeping. With "
+        "pythonfmu FMUs the ratio therefore stays above (work + boundary) / (work + bookkeeping) even if the "
+        "master and the FMU adapters cost nothing.",
         f"Results of the 40 s S1 run: signals.csv through `orchestration.results_io` (pyarrow's writer) "
         f"{med(write['csv']) * 1e3:.0f} ms once pyarrow is imported, {csv_fresh * 1e3:.0f} ms in a fresh process "
         f"that has imported orchestration but not pyarrow (as a run); `numpy.savetxt` with 17 digits, as before, "
@@ -479,6 +544,7 @@ def quick(repeats: int, load: str) -> int:
     for i, what in ((0, "wall"), (1, "CPU")):
         num, den = med([s[i] for s in o]), med([s[i] for s in p])
         print(f"in process, {what}: orchestrated {num:.3f} s / plain {den:.3f} s = {num / den:.2f}")
+    print(floor_row(fmi_floor(), med([s[0] for s in p])))
     return 0
 
 
@@ -509,12 +575,13 @@ def main(argv: list[str]) -> int:
         tools = bench_tools(tmp, max(3, args.repeats // 2))
         print("tools", {k: med(v) for k, v in tools.items()}, flush=True)
         inproc, result = bench_inprocess(max(3, args.repeats // 2))
+        floor = fmi_floor()
         write = bench_write(result, tmp, args.repeats)
         sweep = bench_sweep(args.sweep_runs)
         print("sweep", sweep, flush=True)
         native, n_signals = bench_native(tmp, max(3, args.repeats // 2), args.native_stop)
     sections = {
-        "speed": speed_section(cli, tools, inproc, write, sweep, args.repeats, load),
+        "speed": speed_section(cli, tools, inproc, write, sweep, args.repeats, load, floor),
         "speed-native": native_section(native, n_signals, args.native_stop, max(3, args.repeats // 2)),
     }
     for key, body in sections.items():
