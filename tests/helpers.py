@@ -10,6 +10,8 @@
 - The port names of DESIGN.md sections 1 and 5 (``STATE`` in its order, ``MEASUREMENT``, ``OMEGA``,
   ``XHAT``, ``DHAT``, ``REF``, ``CONTROLLER_INPUTS``, ``DISTURBANCE``), stated once for the tests.
 - :func:`set_ports`: set an FMU adapter's ports by name, through its FMI setters (unit tests of ``fmus/``).
+- :func:`gain_description_fmu`: a zip holding only the model description of a one-input, one-output FMU (tests
+  of what the master reads from a description, and of what it keeps of it).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import csv
 import os
 import subprocess
 import sys
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -169,3 +172,28 @@ def in_racing_processes(target: Any, *args: Any, n: int = 4, timeout: float = 60
         p.join(timeout=timeout)
         assert p.exitcode == 0
     return results
+
+
+_GAIN_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Gain" guid="{guid}" generationTool="test">
+  <CoSimulation modelIdentifier="Gain"/>
+  <ModelVariables>
+    <ScalarVariable name="k" valueReference="0" causality="parameter" variability="fixed">
+      <Real start="1" min="{low}" max="10"/></ScalarVariable>
+    <ScalarVariable name="u" valueReference="1" causality="input" variability="continuous">
+      <Real start="0"/></ScalarVariable>
+    <ScalarVariable name="{output}" valueReference="2" causality="output" variability="continuous">
+      <Real/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure><Outputs><Unknown index="3" dependencies="2"/></Outputs></ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def gain_description_fmu(path: Path, *, guid: str = "{00000000-0000-0000-0000-000000000001}", output: str = "y",
+                         low: str = "0") -> Path:
+    """Write at ``path`` a zip with only the model description of a gain: parameter ``k`` in [``low``, 10],
+    input ``u``, output ``output`` depending on ``u``; returns ``path`` (no binary: it cannot be instantiated)."""
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("modelDescription.xml", _GAIN_XML.format(guid=guid, output=output, low=low))
+    return path

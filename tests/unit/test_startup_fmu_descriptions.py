@@ -8,35 +8,16 @@ from __future__ import annotations
 
 import os
 import time
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import pytest
 from fmpy import read_model_description
+from helpers import gain_description_fmu as _fmu
 from helpers import in_racing_processes
 
 from orchestration import fmu_cache
 from orchestration.observers import file_sha256
-
-XML = """<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="Gain" guid="{guid}" generationTool="test">
-  <CoSimulation modelIdentifier="Gain"/>
-  <ModelVariables>
-    <ScalarVariable name="u" valueReference="1" causality="input" variability="continuous">
-      <Real start="0"/></ScalarVariable>
-    <ScalarVariable name="{output}" valueReference="2" causality="output" variability="continuous">
-      <Real/></ScalarVariable>
-  </ModelVariables>
-  <ModelStructure><Outputs><Unknown index="2" dependencies="1"/></Outputs></ModelStructure>
-</fmiModelDescription>
-"""
-
-
-def _fmu(path: Path, guid: str = "{00000000-0000-0000-0000-000000000001}", output: str = "y") -> Path:
-    with zipfile.ZipFile(path, "w") as z:
-        z.writestr("modelDescription.xml", XML.format(guid=guid, output=output))
-    return path
 
 
 def _summary(md) -> tuple:
@@ -81,13 +62,13 @@ def test_parsed_once_then_kept(cache, tmp_path):
 def test_a_changed_fmu_is_parsed_again(cache, tmp_path):
     fmu = _fmu(tmp_path / "a.fmu")
     read = Reader()
-    assert [v.name for v in fmu_cache.model_description(fmu, read).modelVariables] == ["u", "y"]
+    assert [v.name for v in fmu_cache.model_description(fmu, read).modelVariables] == ["k", "u", "y"]
     time.sleep(0.01)
     _fmu(fmu, guid="{00000000-0000-0000-0000-000000000002}", output="y_new")   # same path, new content
     md = fmu_cache.model_description(fmu, read)
     assert read.calls == 2
     assert md.guid == "{00000000-0000-0000-0000-000000000002}"
-    assert [v.name for v in md.modelVariables] == ["u", "y_new"]
+    assert [v.name for v in md.modelVariables] == ["k", "u", "y_new"]
     assert _summary(md) == _summary(read_model_description(str(fmu), validate=False))
 
 

@@ -12,39 +12,17 @@ import os
 import pickle
 import shutil
 import time
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import pytest
 from fmpy import read_model_description
+from helpers import gain_description_fmu as _fmu
 from helpers import in_racing_processes
 
 from orchestration import checks, fmu_cache, interface
 from orchestration.interface import interface_from_model_description, load_interface
 from orchestration.observers import file_sha256
-
-XML = """<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="Gain" guid="{{00000000-0000-0000-0000-000000000001}}"
-  generationTool="test">
-  <CoSimulation modelIdentifier="Gain"/>
-  <ModelVariables>
-    <ScalarVariable name="k" valueReference="0" causality="parameter" variability="fixed">
-      <Real start="1" min="{low}" max="10"/></ScalarVariable>
-    <ScalarVariable name="u" valueReference="1" causality="input" variability="continuous">
-      <Real start="0"/></ScalarVariable>
-    <ScalarVariable name="{output}" valueReference="2" causality="output" variability="continuous">
-      <Real/></ScalarVariable>
-  </ModelVariables>
-  <ModelStructure><Outputs><Unknown index="3" dependencies="2"/></Outputs></ModelStructure>
-</fmiModelDescription>
-"""
-
-
-def _fmu(path: Path, output: str = "y", low: str = "0") -> Path:
-    with zipfile.ZipFile(path, "w") as z:
-        z.writestr("modelDescription.xml", XML.format(output=output, low=low))
-    return path
 
 
 def _fresh(fmu: Path, cosimulation: bool = True) -> interface.FMUInterface:
