@@ -17,6 +17,7 @@ Python API::
     result.status, result.time, result.signals["plant.x"], result.metrics
 """
 
+from . import fmpy_lean
 from .errors import (
                      FMUCallError,
                      NonFiniteOutputError,
@@ -29,6 +30,10 @@ from .execution import Execution, RunResult, run
 from .interface import FMUInterface, load_interface
 from .scenario import Scenario, apply_overrides, apply_variant, load_scenario, parse_scenario
 from .system import System, build_system
+
+# before anything imports fmpy (no module of this package does at its import): fmpy's package without its eager
+# imports, which a run does not need (fmpy_lean's docstring)
+fmpy_lean.install()
 
 __all__ = [
     "Execution",
