@@ -187,6 +187,7 @@ class ExtendedStateObserver:
         if not (math.isfinite(yaw_tolerance) and yaw_tolerance > 0.0):
             raise ParameterError(f"{owner}: parameter 'yaw_tolerance' must be > 0, got {yaw_tolerance!r}")
         self.params = params
+        self._nu0 = float(params.hover_nu)  # per-rotor nu0 at hover, rad²/s² (params is frozen: read once)
         self.channels = int(channels)
         self.extended = bool(extended)
         self.method = method
@@ -364,8 +365,9 @@ class ExtendedStateObserver:
                 raise InputError(f"ExtendedStateObserver: input '{name}' must have {size} values "
                                  f"({'x y z phi theta psi' if name == 'y' else 'rotor speeds, rad/s'}), "
                                  f"got shape {np.shape(a)}") from None
-        # a sum is finite only if every term is (inf - inf is nan)
-        if not math.isfinite(math.fsum(v[n:].tolist())):
+        # a sum is finite only if every term is (inf - inf is nan); finite values whose sum overflows are
+        # checked one by one (math.fsum raised OverflowError on them)
+        if not math.isfinite(sum(v[n:].tolist())):
             self._bad_input(y, omega)
         if not self._initialized:
             self._z[:] = 0.0
@@ -380,10 +382,11 @@ class ExtendedStateObserver:
                 self._recent.clear()  # ever new step sizes or yaws: bounded memory
             self._recent[key] = g
         self.linearization_yaw = g.psi0
-        # dnu = Ω|Ω| - nu0
-        du = v[n : n + 4]
-        np.multiply(du, np.abs(du), out=du)
-        du -= self.params.hover_nu
+        # dnu = Ω|Ω| - nu0, on Python floats (the same IEEE products and differences as numpy's ufuncs, in a
+        # third of their per-call time for 4 values)
+        nu0 = self._nu0
+        a, b, c, d = v[n : n + 4].tolist()
+        v[n : n + 4] = (a * abs(a) - nu0, b * abs(b) - nu0, c * abs(c) - nu0, d * abs(d) - nu0)
         # yaw measurement within π of the estimate: y - C z⁻ then is the wrapped innovation
         dpsi = yv[5] - v[5]
         if abs(dpsi) > math.pi:
@@ -394,7 +397,9 @@ class ExtendedStateObserver:
         return self.xhat, self.dhat
 
     def _bad_input(self, y: Vec, omega: Vec) -> None:
-        """Raise the InputError that names the non-finite input."""
+        """Raise the InputError that names the non-finite input (none when every value is finite)."""
         if not np.all(np.isfinite(np.asarray(y, dtype=float))):
             raise InputError(f"ExtendedStateObserver: input 'y' (x y z phi theta psi) must be 6 finite values, got {y}")
+        if np.all(np.isfinite(np.asarray(omega, dtype=float))):
+            return
         raise InputError(f"ExtendedStateObserver: input 'omega' must be 4 finite rotor speeds (rad/s), got {omega}")

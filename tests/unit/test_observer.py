@@ -155,6 +155,19 @@ def test_baseline_has_no_disturbance_estimate_and_bad_inputs_are_named():
         ExtendedStateObserver(PARAMS, method="kalmann")
 
 
+def test_finite_inputs_whose_sum_overflows_are_taken_and_non_finite_ones_named():
+    """The finiteness check sums the inputs: finite values whose sum overflows are not refused (nor raise
+    OverflowError), a NaN or an infinity is named, wherever it is."""
+    obs = ExtendedStateObserver(PARAMS, channels=4)
+    obs.step(np.zeros(6), np.full(4, PARAMS.hover_omega), 0.01)
+    xhat, _ = obs.step(np.array([1e308, 1e308, 0, 0, 0, 0]), np.full(4, PARAMS.hover_omega), 0.01)
+    assert xhat.shape == (12,)
+    for y, omega, name in ((np.array([0, 0, np.inf, 0, 0, 0]), np.zeros(4), "'y'"),
+                           (np.zeros(6), np.array([1e308, -np.inf, 0, 0]), "'omega'")):
+        with pytest.raises(InputError, match=name):
+            obs.step(y, omega, 0.01)
+
+
 @pytest.mark.parametrize("channels", (4, 6))
 def test_fused_update_equals_predict_then_correct_across_the_yaw_wrap(channels):
     """z <- M [z; dnu; y] against z⁻ = Ad z + Bu dnu, z = z⁻ + L (y - C z⁻) with the yaw innovation wrapped."""
@@ -180,6 +193,27 @@ def test_fused_update_equals_predict_then_correct_across_the_yaw_wrap(channels):
         np.testing.assert_allclose(dhat[rows], z[12:], rtol=1e-12, atol=1e-12)
     # the estimate's yaw is continuous across the wrap (no 2 pi jump)
     assert xhat[5] > np.pi
+
+
+@pytest.mark.parametrize("channels", (4, 6))
+def test_the_rotor_input_is_numpys_product_bit_for_bit(channels):
+    """The step's dnu = Ω|Ω| - nu0, computed on Python floats, equals numpy's ufuncs bit for bit: the update
+    equals z <- M [z; Ω*|Ω| - nu0; y] with numpy's arithmetic and the same product, for rotor speeds of both
+    signs (reversed rotors: Ω|Ω| < 0)."""
+    obs = ExtendedStateObserver(PARAMS, channels=channels, track_yaw=False)
+    g = obs.gains(0.01, 0.0)
+    rng = np.random.default_rng(11)
+    y = rng.normal(scale=0.01, size=6)
+    obs.step(y, np.full(4, PARAMS.hover_omega), 0.01)
+    z = np.concatenate([y, np.zeros(6 + channels)])
+    for _ in range(200):
+        y = rng.normal(scale=0.01, size=6)
+        omega = rng.normal(scale=3.0 * PARAMS.hover_omega, size=4)   # some reversed
+        xhat, dhat = obs.step(y, omega, 0.01)
+        z = np.dot(g.M, np.concatenate([z, np.multiply(omega, np.abs(omega)) - PARAMS.hover_nu, y]))
+        assert np.array_equal(xhat, z[0:12])
+        rows = np.array(DISTURBANCE_ROWS[channels]) - 6
+        assert np.array_equal(dhat[rows], z[12:])
 
 
 def _linear_run(obs, d_of_t, row, T=8.0, h=0.01):
