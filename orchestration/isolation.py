@@ -38,7 +38,9 @@ probe of ``PROBE_STEPS`` steps, a worker heavier than ``placement.HEAVY_STEP`` o
 moves to another CPU if the machine is otherwise idle, and from then on takes its steps from a
 control block at the start of the shared buffer, spinning on its sequence number
 (``isolation_worker.WORKER_SPIN`` before it sleeps on the socket), while the master steps the other
-FMUs and then spins on the reply (:data:`MASTER_SPIN`): no wake-up on the hot path. The master's CPU
+FMUs and then spins on the reply (:data:`MASTER_SPIN`): no wake-up on the hot path. Under Gauss-Seidel the
+same for a worker group's process with an FMU the master awaits (a round trip then costs ~1 µs), and the
+workers of FMUs begun a base step ahead poll their control blocks on a CPU left free. The master's CPU
 mask is restored when the last isolated slave closes; ``UUV_COSIM_PLACEMENT=off`` leaves the masks
 to the scheduler, ``UUV_COSIM_PLACEMENT=one-cpu`` keeps every worker on the master's CPU (no spin mode).
 
@@ -650,7 +652,8 @@ class IsolatedSlave:
         outputs read with the step are copied into ``out`` by :meth:`get` (no second round trip).
         """
         if (self._pending is not None or self._deferred is not None or self._dead is not None or self._closed
-                or self.timeout is not None or not _GROUP.placed or self._spin):
+                or self.timeout is not None or not _GROUP.placed or self._spin or self._spread
+                or self._steps <= PROBE_STEPS):  # (the probe's count, and the move it may bring)
             self._begin(t, h)
             return self.step_end()
         # the usual step, inline: one packed command, one read of the 14-byte reply (~2 µs less than the general path)

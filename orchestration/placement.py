@@ -4,10 +4,11 @@ A round trip to a worker on the master's CPU is a local context switch (~3 µs o
 machine); to a worker on another CPU of a virtual machine it costs tens of µs. So from a run's
 first step the master's stepping thread and every worker share one CPU of the master's affinity
 mask (:class:`_Group`); under a parallel master (Jacobi) the heavy workers move to the other CPUs
-and spin; under Gauss-Seidel the workers of the FMUs stepped a base step ahead (no connected input)
-move to one other CPU and poll their shared memory, sleeping between looks. ``UUV_COSIM_PLACEMENT=off``
-leaves every mask to the scheduler, ``one-cpu`` never moves a worker apart. docs/fault_containment.md,
-"Where the workers run", has the measurements.
+and spin; under Gauss-Seidel the worker groups with an FMU the master awaits move to the other CPUs and
+spin (a round trip of ~1 µs instead of ~9 µs), and the workers of the FMUs stepped a base step ahead (no
+connected input) move to one other CPU left free and poll their shared memory, sleeping between looks.
+``UUV_COSIM_PLACEMENT=off`` leaves every mask to the scheduler, ``one-cpu`` never moves a worker apart.
+docs/fault_containment.md, "Where the workers run", has the measurements.
 """
 
 from __future__ import annotations
@@ -163,12 +164,26 @@ def _by_process(members: Sequence[IsolatedSlave]) -> dict[int, list[IsolatedSlav
     return by_pid
 
 
-def _heavy_processes(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[IsolatedSlave]]]:
-    """The worker processes whose steps took more than :data:`HEAVY_STEP` of CPU time on average (the sum over
-    the FMUs a process hosts: a worker group steps them one after the other), heaviest first: (pid, members)."""
+def _processes_by_load(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[IsolatedSlave], float]]:
+    """The worker processes, heaviest first: (pid, members, mean CPU time per step, s: the sum over the FMUs a
+    process hosts, as a worker group steps them one after the other)."""
     by_pid = _by_process(members)
     load = {pid: sum(_mean_step(m) for m in ms) for pid, ms in by_pid.items()}
-    return [(pid, by_pid[pid]) for pid in sorted(by_pid, key=load.__getitem__, reverse=True) if load[pid] > HEAVY_STEP]
+    return [(pid, by_pid[pid], load[pid]) for pid in sorted(by_pid, key=load.__getitem__, reverse=True)]
+
+
+def _heavy_processes(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[IsolatedSlave]]]:
+    """The worker processes whose steps took more than :data:`HEAVY_STEP` of CPU time on average, heaviest first:
+    (pid, members)."""
+    return [(pid, ms) for pid, ms, load in _processes_by_load(members) if load > HEAVY_STEP]
+
+
+def _awaited_groups(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[IsolatedSlave]]]:
+    """The worker groups' processes (two FMUs or more) with an FMU a Gauss-Seidel master awaits in its place (not
+    begun ahead), heaviest first: (pid, members). Several round trips per step each: spinning on a CPU of their
+    own, a round trip costs ~1 µs instead of ~9 µs (a local context switch of a virtual machine) and the FMUs' work
+    leaves the master's caches alone."""
+    return [(pid, ms) for pid, ms, _ in _processes_by_load(members) if len(ms) > 1 and not all(m.ahead for m in ms)]
 
 
 def _ahead_processes(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[IsolatedSlave]]]:
@@ -212,7 +227,8 @@ class _Group:
     (the wake-up of an idle virtual CPU), more than any FMU of S1 but the MPC does in a step.
     Under a parallel master (Jacobi) :meth:`probe` then moves the heavy workers to the other
     CPUs, where they spin instead of sleeping (docs/fault_containment.md, "Where the workers run");
-    under Gauss-Seidel, the workers of the FMUs begun a base step ahead, polling.
+    under Gauss-Seidel, the worker groups the master awaits (spinning), and the workers of the FMUs
+    begun a base step ahead (polling).
 
     Nothing is done with one CPU in the mask, or with ``UUV_COSIM_PLACEMENT=off``. The master's
     mask is restored when the last isolated slave closes (sweeps and tests reuse the process);
@@ -263,34 +279,40 @@ class _Group:
         the probe (the CPUs' busy time from ``/proc/stat`` less the run's own processes' less than
         :data:`OTHER_BUSY_MAX` of a CPU): the worker processes whose steps took more than :data:`HEAVY_STEP`
         of CPU time on average (summed over the FMUs of a worker group), heaviest first, one per CPU of the
-        master's mask but its own. Under Gauss-Seidel, the same idle check: the worker processes whose FMUs
-        all step a base step ahead (no connected input: :class:`~orchestration.algorithm.GaussSeidel`) go to
-        one other CPU, where a process of its own polls its control block, sleeping between looks (no
-        spinning: nothing waits for it there, and a spinning CPU beside the master's slows it); a worker
-        group's process sleeps on its pipes. The
+        master's mask but its own. Under Gauss-Seidel, the same idle check: the worker groups' processes with
+        an FMU the master awaits in its place (:func:`_awaited_groups`), heaviest first, one per other CPU,
+        spinning (every FMU of S1 in one group: the whole command ~1.0-1.1x in-process, against ~1.3x on the
+        master's CPU); then, if a CPU is left, the worker processes whose FMUs all step a base step ahead (no
+        connected input: :class:`~orchestration.algorithm.GaussSeidel`) go to it, where a process of its own
+        polls its control block, sleeping between looks (no spinning: nothing waits for it there, and a
+        spinning CPU beside the master's slows it); a worker group's process sleeps on its pipes. A single
+        FMU's process the master awaits stays on its CPU: one round trip per step made cheaper did not pay
+        for the CPU the ahead workers lose (docs/fault_containment.md). The
         master's BLAS libraries are then held to one thread (their spinning threads would take the
         CPU of the spinning worker).
         """
         if self.probed or self.saved is None or self.cpus is None or mode() == "one-cpu":
             return
         ahead = _ahead_processes(self.members)
-        if not self.parallel and not ahead:
+        spinning = _heavy_processes(self.members) if self.parallel else _awaited_groups(self.members)
+        if not spinning and (self.parallel or not ahead):
             return
         self.probed = True
         others = sorted(self.saved - self.cpus)
         if not others or _others_load(self.stat, _cpu_times(), self.ticks, self._ticks(), self.saved) > OTHER_BUSY_MAX:
             return
-        if not self.parallel:  # Gauss-Seidel: the workers stepping a base step ahead, together on one other CPU
-            for pid, members in ahead:
-                if _set_affinity(pid, {others[0]}):
-                    for m in members:
-                        m._spread = m._host.solo  # a process of its own polls its control block (isolation_worker)
-                    self.spread_out.extend(members)
-        for cpu, (pid, members) in zip(others, _heavy_processes(self.members) if self.parallel else (), strict=False):
+        for cpu, (pid, members) in zip(others, spinning, strict=False):
             if _set_affinity(pid, {cpu}):
                 for m in members:
                     m._spread = True
                 self.spread_out.extend(members)
+        free = others[len(spinning):]
+        if not self.parallel and free:  # Gauss-Seidel: the workers stepping a base step ahead, on one other CPU
+            for pid, members in ahead:
+                if _set_affinity(pid, {free[0]}):
+                    for m in members:
+                        m._spread = m._host.solo  # a process of its own polls its control block (isolation_worker)
+                    self.spread_out.extend(members)
         if self.spread_out:
             self.blas = _one_blas_thread()
 

@@ -114,6 +114,37 @@ def test_a_parallel_master_moves_a_group_to_another_cpu_as_a_whole(s1_file: Path
     assert not any(r[3] for r in after["plant"])
 
 
+def _apart_after_probe(seen: dict[str, list]) -> dict[str, list]:
+    return {n: [r for r in rows if r[0] > PROBE_STEPS * 0.01 + 0.015] for n, rows in seen.items()}
+
+
+@pytest.mark.parametrize("members", ["all five", "observer and controller"])
+def test_gauss_seidel_moves_an_awaited_group_to_another_cpu_spinning(s1_file: Path, members: str,
+                                                                    idle_machine: None) -> None:
+    """Gauss-Seidel: at the probe a worker group with an FMU the master awaits in its place (every FMU of S1, or
+    the observer and the controller) goes to a CPU that is not the master's, where its FMUs step in spin mode to the
+    end; with two CPUs the input-less FMUs' own workers (begun a base step ahead) then stay on the master's CPU.
+    Results: those of in-process hosting, bit for bit."""
+    mask, long = os.sched_getaffinity(0), 2.0
+    everything = ["plant", "disturbance", "observer", "reference", "controller"]
+    workers = dict.fromkeys(everything if members == "all five" else ["observer", "controller"], "w")
+    grouped, seen = _grouped_run(_s1(s1_file, "gauss-seidel", long), set(everything), workers)
+    inproc = run(_s1(s1_file, "gauss-seidel", long))
+    assert grouped.ok and differing_signals(inproc, grouped) == []
+    assert abs(inproc["plant.z"][-1]) > 1e-2
+    assert live_workers() == [] and os.sched_getaffinity(0) == mask
+    after = _apart_after_probe(seen)
+    assert after["observer"] and all(r[3] for n in workers for r in after[n])  # the group apart, to the end
+    (cpu,) = {r[2] for n in workers for r in after[n]}
+    assert len(cpu) == 1
+    rest = {r[2] for n in everything if n not in workers for r in after[n]}
+    if len(mask) == 2 and rest:
+        (master_cpu,) = rest  # the others: on the master's CPU, on the socket
+        assert not cpu & master_cpu and not any(r[3] for n in everything if n not in workers for r in after[n])
+    before = [r for rows in seen.values() for r in rows if 0.0 < r[0] <= PROBE_STEPS * 0.01 - 0.015]
+    assert before and not any(r[3] for r in before)  # (the FMUs begun ahead reach the probe a step early)
+
+
 FAULTS = ["raise", "exit", "signal", "hang"]
 
 
@@ -337,3 +368,27 @@ def test_reference_fmus_of_fmi_1_2_3_in_one_worker_group_equal_in_process(reques
     if len(os.sched_getaffinity(0)) >= 2:  # parts {ball, through}, {dahlquist}, {stair}: 2 | 1 + 1
         assert hosting == {"ball": None, "through": None, "dahlquist": "auto_1", "stair": "auto_1"}
     assert list(tmpdir_private.iterdir()) == []
+
+
+@pytest.mark.parametrize("fault", FAULTS)
+def test_a_fault_in_a_spinning_group_under_gauss_seidel_is_the_fault_of_the_socket_path(
+        s1_file: Path, fault_controller: Path, fault: str, idle_machine: None, private_tempdir: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The misbehaving controller in a group with the observer under Gauss-Seidel, failing after the probe: with
+    the group kept on the master's CPU (``UUV_COSIM_PLACEMENT=one-cpu``: commands on the pipes) or moved apart
+    (spin mode: commands in the control blocks), the same fault and the same results up to it; nothing left."""
+    limit = 2.0 if fault == "hang" else None
+    results, apart = {}, {}
+    for spin in (False, True):
+        if not spin:
+            monkeypatch.setenv(placement.PLACEMENT_VARIABLE, "one-cpu")
+        else:
+            monkeypatch.delenv(placement.PLACEMENT_VARIABLE, raising=False)
+        sc = _s1(s1_file, "gauss-seidel", 2.0, replace={"controller": fault_controller},
+                 set_values={"controller.fault": fault, "controller.fail_time": 1.5})
+        workers = {"controller": "w", "observer": "w"}
+        results[spin], seen = _grouped_run(sc, set(workers), workers, default_timeout=limit)
+        apart[spin] = {r[3] for r in _apart_after_probe(seen)["observer"]}
+        assert live_workers() == [] and list(private_tempdir.iterdir()) == []
+    assert apart == {False: {False}, True: {True}}
+    assert_same_fault(results[False], results[True], "controller", 1.5, 150)
