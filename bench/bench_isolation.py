@@ -42,6 +42,7 @@ CASES: dict[str, tuple[str, str | None, str]] = {
     "gs isolated, one CPU": ("gauss-seidel", "all", "one-cpu"),
     "gs isolated, placement off": ("gauss-seidel", "all", "off"),
     "gs isolated, one worker group": ("gauss-seidel", "all:w", "on"),
+    "gs isolated, one worker group, one CPU": ("gauss-seidel", "all:w", "one-cpu"),
     "gs MPC isolated": ("gauss-seidel", "controller", "on"),
     "jacobi in-process": ("jacobi", None, "on"),
     "jacobi isolated": ("jacobi", "all", "on"),
@@ -178,7 +179,8 @@ def section(samples: dict[str, list[float]], rt: dict[str, float] | None, load: 
         "other CPU while the master steps vehicle 1; `each vehicle in a worker group`: `--isolate '*_1:vehicle_1' "
         "--isolate '*_2:vehicle_2'`, the master steps no FMU itself. "
         "`isolated, one worker group`: `--isolate all:w`, every FMU out of the master's process, all five in one "
-        "worker process.",
+        "worker process, which under Gauss-Seidel the policy moves to the other CPU after 100 steps, where it "
+        "spins on its FMUs' shared memory (`one CPU`: kept on the master's, on its pipes).",
         f"Machine: {machine()}; load average {load[0]} at the start, {load[1]} at the end.",
         "",
         *rows,
