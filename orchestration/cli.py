@@ -108,6 +108,7 @@ def _add_run(sub: Any) -> None:
     r.add_argument("--isolate", action="append", default=[], metavar="NAME[:WORKER]|auto",
                    help="host the component's FMU in a worker process of its own, or in worker group WORKER's "
                         "(shared by the components given it); NAME may be a pattern ('*_2', 'all') (repeatable); "
+                        "'all:w' hosts every FMU in one worker process, the cheapest way to isolate them all; "
                         "'auto' (Jacobi): the system's independent parts, e.g. a fleet's vehicles, spread over "
                         "worker groups, one per CPU")
     r.add_argument("--timeout", type=float, metavar="S",
