@@ -107,7 +107,8 @@ def _add_run(sub: Any) -> None:
                    help="replace an earlier run's results in --out (only the files the project wrote)")
     r.add_argument("--isolate", action="append", default=[], metavar="NAME[:WORKER]|auto",
                    help="host the component's FMU in a worker process of its own, or in worker group WORKER's "
-                        "(shared by the components given it); NAME may be a pattern ('*_2', 'all') (repeatable); "
+                        "(shared by the components given it); NAME may be a pattern ('*_2', 'all') (repeatable: "
+                        "a later one overrides an earlier one for the components it names); "
                         "'all:w' hosts every FMU in one worker process, the cheapest way to isolate them all; "
                         "'auto' (Jacobi): the system's independent parts, e.g. a fleet's vehicles, spread over "
                         "worker groups, one per CPU")

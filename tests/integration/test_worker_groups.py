@@ -14,6 +14,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from helpers import assert_same_fault, differing_signals, error_lines, read_signals, run_cli
 
@@ -248,6 +249,26 @@ def test_isolate_a_pattern_into_a_group_from_the_command_line(scenario_folder: P
         f"{c}_2" for c in ("plant", "disturbance", "observer", "reference", "controller")}
     assert {n for n, h in hosting.items() if h == ("none", None)} == {
         f"{c}_1" for c in ("plant", "disturbance", "observer", "reference", "controller")}
+    assert list(tmpdir_private.iterdir()) == []
+
+
+def test_a_later_isolate_option_overrides_an_earlier_one_for_the_components_it_names(
+        s1_file: Path, tmp_path: Path, tmpdir_private: Path) -> None:
+    """``--isolate all:w --isolate plant``: every FMU in group w but the plant, in a process of its own (the
+    manifest says so); every signal is the in-process one bit for bit (but the MPC's own wall-clock solve time)."""
+    outs = {}
+    for case, extra in (("inproc", []), ("isolated", ["--isolate", "all:w", "--isolate", "plant"])):
+        outs[case] = tmp_path / case
+        code, _, err = run_cli(["run", str(s1_file), "--stop", "0.5", "--no-plots", "--no-progress", "--out",
+                                str(outs[case]), *extra], tmpdir_private)
+        assert code == 0 and "Traceback" not in err, err
+    a, b = (read_signals(outs[case] / "signals.csv") for case in ("inproc", "isolated"))
+    assert set(a) == set(b) and a["plant.z"].size == 51
+    assert [n for n in a if n != "controller.solve_time" and not np.array_equal(a[n], b[n])] == []
+    components = json.loads((outs["isolated"] / "manifest.json").read_text())["components"]
+    hosting = {n: (c["isolation"], c["worker"]) for n, c in components.items()}
+    assert hosting == {"plant": ("process", None), **{n: ("process", "w") for n in
+                                                      ("disturbance", "observer", "reference", "controller")}}
     assert list(tmpdir_private.iterdir()) == []
 
 
