@@ -281,8 +281,8 @@ class _Group:
         of CPU time on average (summed over the FMUs of a worker group), heaviest first, one per CPU of the
         master's mask but its own. Under Gauss-Seidel, the same idle check: the worker groups' processes with
         an FMU the master awaits in its place (:func:`_awaited_groups`), heaviest first, one per other CPU,
-        spinning (every FMU of S1 in one group: the whole command ~1.0-1.1x in-process, against ~1.3x on the
-        master's CPU); then, if a CPU is left, the worker processes whose FMUs all step a base step ahead (no
+        spinning (every FMU of S1 in one group: the stepping loop 0.82 s against 0.95 s on the master's CPU,
+        medians on a 2-vCPU VM); then, if a CPU is left, the worker processes whose FMUs all step a base step ahead (no
         connected input: :class:`~orchestration.algorithm.GaussSeidel`) go to it, where a process of its own
         polls its control block, sleeping between looks (no spinning: nothing waits for it there, and a
         spinning CPU beside the master's slows it); a worker group's process sleeps on its pipes. A single
