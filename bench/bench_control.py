@@ -113,8 +113,11 @@ def bench_mpc(quick: bool, repeats: int) -> list[str]:
 
 
 def bench_observer(n: int) -> list[str]:
-    rows = ["| observer | step CPU µs (median / p99) | step wall µs (median / p99) "
-            "| gain computation ms (cache miss) |", "|---|---|---|---|"]
+    """Observer step cost: CPU per step over a block of ``n`` steps (two clock reads per block), and per step
+    (two reads of each clock around every step: ``time.thread_time`` is a system call, ~0.8 µs here, part of
+    which falls inside each timed step, so the per-step CPU median overstates the step by about 1 µs)."""
+    rows = ["| observer | step CPU µs, mean of a block | step CPU µs (median / p99) | step wall µs (median / p99) "
+            "| gain computation ms (cache miss) |", "|---|---|---|---|---|"]
     rng = np.random.default_rng(0)
     ys = rng.normal(scale=0.01, size=(n, 6))
     # yaw at the linearisation point: no gain recomputation inside the timed steps
@@ -128,6 +131,12 @@ def bench_observer(n: int) -> list[str]:
         obs.gains(0.01, 0.0)
         t_gain = time.perf_counter() - t0
         obs.step(ys[0], omega, 0.01)
+        blocks = []
+        for _ in range(3):
+            c0 = time.thread_time()
+            for k in range(n):
+                obs.step(ys[k], omega, 0.01)
+            blocks.append((time.thread_time() - c0) / n)
         times = np.empty(n)
         cpu = np.empty(n)
         for k in range(n):
@@ -136,7 +145,8 @@ def bench_observer(n: int) -> list[str]:
             obs.step(ys[k], omega, 0.01)
             times[k] = time.perf_counter() - t0
             cpu[k] = time.thread_time() - c0
-        rows.append(f"| {label} | {np.median(cpu) * 1e6:.1f} / {np.percentile(cpu, 99) * 1e6:.1f} | "
+        rows.append(f"| {label} | {np.median(blocks) * 1e6:.1f} | "
+                    f"{np.median(cpu) * 1e6:.1f} / {np.percentile(cpu, 99) * 1e6:.1f} | "
                     f"{np.median(times) * 1e6:.1f} / {np.percentile(times, 99) * 1e6:.1f} | {t_gain * 1e3:.1f} |")
     return rows
 
@@ -204,8 +214,11 @@ def main() -> None:
         "",
         *bench_mpc(args.quick, args.repeats),
         "",
-        "Observer: one predict + correct at a 10 ms step (median and p99 of 20000 steps), and the gain",
-        "computation on a cache miss (new step size or linearisation yaw).",
+        "Observer: one predict + correct at a 10 ms step: CPU per step over blocks of 20000 steps (median of 3",
+        "blocks; the clock read twice per block), CPU and wall of each step timed alone (median and p99 of 20000:",
+        "`time.thread_time` is a system call, ~0.8 µs on a VM, part of which falls inside each timed step, so",
+        "that median overstates the step by about 1 µs), and the gain computation on a cache miss (new step size",
+        "or linearisation yaw).",
         "",
         *bench_observer(2000 if args.quick else 20000),
     ]

@@ -297,7 +297,7 @@ def component_rows() -> list[str]:
     fmu = re.search(r"\| FMI 2\.0: UUVPlant\.fmu[^|]*\| ([\d.]+) µs", plant_text)
     kernel = re.search(r"compiled kernel \(ctypes\) \| ([\d.]+) µs", plant_text)
     mpc = re.search(r"\| S1 step setpoint \| 30 \| \d+ \| ([\d.]+) / ([\d.]+) / ", control)
-    obs = re.search(r"\| ESO4 bandwidth \| ([\d.]+) / ([\d.]+)", control)
+    obs = re.search(r"\| ESO4 bandwidth \| ([\d.]+) \| ([\d.]+) / ([\d.]+)", control)
     rows = []
     if fmu and kernel:
         rows.append(f"| plant, CPU per 10 ms step (Plant step section) | <= 50 µs | {kernel.group(1)} µs in "
@@ -311,7 +311,8 @@ def component_rows() -> list[str]:
     else:
         rows.append("| MPC | <= 0.4 / 1 ms | see the Control components section | — |")
     if obs:
-        rows.append(f"| observer step, ESO4 (CPU median; Control section) | <= 10 µs | {obs.group(1)} µs | "
+        rows.append(f"| observer step, ESO4 (CPU per step over a block of steps; Control section) | <= 10 µs | "
+                    f"{obs.group(1)} µs (per-step median {obs.group(2)} µs, timer reads included) | "
                     f"{_verdict(float(obs.group(1)), 10.0)} |")
     else:
         rows.append("| observer step | <= 10 µs | see the Control components section | — |")

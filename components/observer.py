@@ -217,6 +217,8 @@ class ExtendedStateObserver:
         self._v = np.zeros(self.n + 10)
         self._z = self._v[: self.n]
         self._z_new = np.zeros(self.n)
+        self._dnu = self._v[self.n : self.n + 4]  # views of v written by step: rotor speeds, then dnu
+        self._y = self._v[self.n + 4 :]
         self._recent: dict[tuple[float, float], ObserverGains] = {}
         """(h, yaw key) as passed -> gains: a master's step sizes t_(k+1) - t_k differ from h by an ulp from
         step to step; one dictionary look-up finds the gains of each (:meth:`gains` rounds h to 12 digits)."""
@@ -353,21 +355,17 @@ class ExtendedStateObserver:
         The measured yaw is first brought within π of the estimate's yaw, which makes the yaw innovation
         the wrapped one (the prediction moves the yaw by far less than π in a step).
         """
-        v = self._v
-        n = self.n
-        yv = v[n + 4 :]
-        for name, a, sl, size in (("y", y, slice(n + 4, n + 10), 6), ("omega", omega, slice(n, n + 4), 4)):
-            try:
-                if len(a) != size:
-                    raise ValueError
-                v[sl] = a
-            except (TypeError, ValueError):
-                raise InputError(f"ExtendedStateObserver: input '{name}' must have {size} values "
-                                 f"({'x y z phi theta psi' if name == 'y' else 'rotor speeds, rad/s'}), "
-                                 f"got shape {np.shape(a)}") from None
+        v, yv, dnu = self._v, self._y, self._dnu
+        try:
+            if len(y) != 6 or len(omega) != 4:
+                raise ValueError
+            yv[:] = y
+            dnu[:] = omega
+        except (TypeError, ValueError):
+            self._bad_shape(y, omega)
         # a sum is finite only if every term is (inf - inf is nan); finite values whose sum overflows are
         # checked one by one (math.fsum raised OverflowError on them)
-        if not math.isfinite(sum(v[n:].tolist())):
+        if not math.isfinite(sum(v[self.n :].tolist())):
             self._bad_input(y, omega)
         if not self._initialized:
             self._z[:] = 0.0
@@ -385,8 +383,8 @@ class ExtendedStateObserver:
         # dnu = Ω|Ω| - nu0, on Python floats (the same IEEE products and differences as numpy's ufuncs, in a
         # third of their per-call time for 4 values)
         nu0 = self._nu0
-        a, b, c, d = v[n : n + 4].tolist()
-        v[n : n + 4] = (a * abs(a) - nu0, b * abs(b) - nu0, c * abs(c) - nu0, d * abs(d) - nu0)
+        a, b, c, d = dnu.tolist()
+        dnu[:] = (a * abs(a) - nu0, b * abs(b) - nu0, c * abs(c) - nu0, d * abs(d) - nu0)
         # yaw measurement within π of the estimate: y - C z⁻ then is the wrapped innovation
         dpsi = yv[5] - v[5]
         if abs(dpsi) > math.pi:
@@ -395,6 +393,19 @@ class ExtendedStateObserver:
         np.dot(g.M, v, out=self._z_new)
         self._z[:] = self._z_new
         return self.xhat, self.dhat
+
+    def _bad_shape(self, y: Vec, omega: Vec) -> None:
+        """Raise the InputError that names the input with the wrong number of values (y first, then omega)."""
+        for name, a, size, what in (("y", y, 6, "x y z phi theta psi"), ("omega", omega, 4, "rotor speeds, rad/s")):
+            try:
+                ok = len(a) == size
+                np.asarray(a, dtype=float).reshape(size)
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise InputError(f"ExtendedStateObserver: input '{name}' must have {size} values ({what}), "
+                                 f"got shape {np.shape(a)}") from None
+        raise InputError("ExtendedStateObserver: inputs 'y' and 'omega' must be 6 and 4 numbers")
 
     def _bad_input(self, y: Vec, omega: Vec) -> None:
         """Raise the InputError that names the non-finite input (none when every value is finite)."""

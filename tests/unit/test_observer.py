@@ -155,6 +155,31 @@ def test_baseline_has_no_disturbance_estimate_and_bad_inputs_are_named():
         ExtendedStateObserver(PARAMS, method="kalmann")
 
 
+@pytest.mark.parametrize(("y", "omega", "name"), [
+    (np.zeros(5), np.zeros(4), "'y' must have 6 values"),
+    (None, np.zeros(4), "'y' must have 6 values"),
+    (["a"] * 6, np.zeros(4), "'y' must have 6 values"),
+    (np.zeros((6, 2)), np.zeros(4), "'y' must have 6 values"),
+    (np.zeros(6), np.zeros(3), "'omega' must have 4 values"),
+    (np.zeros(6), [[0.0] * 4], "'omega' must have 4 values"),
+    (np.zeros(6), 3.0, "'omega' must have 4 values"),
+])
+def test_an_input_of_the_wrong_shape_is_named_and_leaves_the_estimate_alone(y, omega, name):
+    obs = ExtendedStateObserver(PARAMS, channels=4)
+    obs.step(np.full(6, 0.1), np.full(4, PARAMS.hover_omega), 0.01)
+    before = obs.step(np.full(6, 0.2), np.full(4, PARAMS.hover_omega), 0.01)
+    with pytest.raises(InputError, match=name):
+        obs.step(y, omega, 0.01)
+    twin = ExtendedStateObserver(PARAMS, channels=4)
+    twin.step(np.full(6, 0.1), np.full(4, PARAMS.hover_omega), 0.01)
+    twin.step(np.full(6, 0.2), np.full(4, PARAMS.hover_omega), 0.01)
+    np.testing.assert_array_equal(obs.xhat, before[0])
+    for k in range(2):  # the next steps as if the bad call had not been made (a twin that never saw it)
+        y_k, omega_k = np.full(6, 0.3 + k), np.full(4, PARAMS.hover_omega * (1 + 0.1 * k))
+        for a, b in zip(obs.step(y_k, omega_k, 0.01), twin.step(y_k, omega_k, 0.01), strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_finite_inputs_whose_sum_overflows_are_taken_and_non_finite_ones_named():
     """The finiteness check sums the inputs: finite values whose sum overflows are not refused (nor raise
     OverflowError), a NaN or an infinity is named, wherever it is."""
