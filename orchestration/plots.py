@@ -144,7 +144,7 @@ class PanelsFigure:
             if spec is not None and spec.ylabel:
                 ax.set_ylabel(spec.ylabel)
             if spec is not None and spec.title:
-                ax.set_title(spec.title, fontsize=10)
+                ax.set_title(spec.title, fontsize=10, y=1.0)  # y given: not placed above top ticks (none): same pixels
             ax.grid(True, alpha=0.3)
             ax.legend(loc="best", fontsize="x-small", ncol=2)
         axes[-1].set_xlabel("time [s]")
