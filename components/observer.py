@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
@@ -394,7 +395,7 @@ class ExtendedStateObserver:
         self._z[:] = self._z_new
         return self.xhat, self.dhat
 
-    def _bad_shape(self, y: Vec, omega: Vec) -> None:
+    def _bad_shape(self, y: Vec, omega: Vec) -> NoReturn:
         """Raise the InputError that names the input with the wrong number of values (y first, then omega)."""
         for name, a, size, what in (("y", y, 6, "x y z phi theta psi"), ("omega", omega, 4, "rotor speeds, rad/s")):
             try:

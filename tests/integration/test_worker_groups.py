@@ -97,6 +97,11 @@ def idle_machine(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(placement, "OTHER_BUSY_MAX", float("inf"))
 
 
+def _apart_after_probe(seen: dict[str, list]) -> dict[str, list]:
+    """Each FMU's rows of a :class:`_Where` proxy after the probe (and the step that switches it)."""
+    return {n: [r for r in rows if r[0] > PROBE_STEPS * 0.01 + 0.015] for n, rows in seen.items()}
+
+
 def test_a_parallel_master_moves_a_group_to_another_cpu_as_a_whole(s1_file: Path, idle_machine: None) -> None:
     """Jacobi: at the probe the group {observer, controller} (its FMUs' step times summed) goes to a CPU that is
     not the master's and both its FMUs step there in spin mode; the plant, alone and light, stays; results are
@@ -107,16 +112,12 @@ def test_a_parallel_master_moves_a_group_to_another_cpu_as_a_whole(s1_file: Path
     inproc = run(_s1(s1_file, "jacobi", long))
     assert grouped.ok and differing_signals(inproc, grouped) == []
     assert live_workers() == [] and os.sched_getaffinity(0) == mask
-    after = {n: [r for r in rows if r[0] > PROBE_STEPS * 0.01 + 0.015] for n, rows in seen.items()}
+    after = _apart_after_probe(seen)
     assert after["observer"] and all(r[3] for n in workers for r in after[n])  # both apart, to the end
     (cpu,) = {r[2] for n in workers for r in after[n]}
     (plant_cpu,) = {r[2] for r in after["plant"]}
     assert len(cpu) == 1 and not cpu & plant_cpu  # the plant's worker is on the master's CPU
     assert not any(r[3] for r in after["plant"])
-
-
-def _apart_after_probe(seen: dict[str, list]) -> dict[str, list]:
-    return {n: [r for r in rows if r[0] > PROBE_STEPS * 0.01 + 0.015] for n, rows in seen.items()}
 
 
 @pytest.mark.parametrize("members", ["all five", "observer and controller"])
