@@ -62,6 +62,7 @@ from typing import Any
 
 import numpy as np
 
+from .checks import integer_range
 from .errors import SimulationFault
 from .manipulators import EventSchedule
 from .scenario import step_count
@@ -236,7 +237,8 @@ class MasterAlgorithm:
             node.src = np.asarray([pos[o] for o in origin], dtype=np.intp)
             convert = [(j, pos[o], dtype[o], dtype[(node.name, v.name)]) for j, (v, o) in
                        enumerate(zip(node.writes, origin, strict=True)) if dtype[o] != dtype[(node.name, v.name)]]
-            node.take = self._affine(node, self._gather(node, convert), system.connections)
+            take = self._affine(node, self._gather(node, convert), system.connections)
+            node.take = self._range_checked(take, _narrowing(system, node.name, node.writes, origin, pos, dtype))
             node.obj_src = [pos[src[(node.name, v.name)]] for v in node.obj_writes]
             node.has_inputs = bool(node.writes or node.obj_writes)
             if node.obj_reads or node.obj_writes:
@@ -276,6 +278,23 @@ class MasterAlgorithm:
             inp[idx] = inp[idx] * factor + offset
 
         return take_affine
+
+    def _range_checked(self, take: Callable[[], None], narrowing: Sequence[_Narrowing]) -> Callable[[], None]:
+        """``take``, after checking that every value a narrowing connection moves fits its input's type."""
+        if not narrowing:
+            return take
+        out = self.out
+
+        def take_checked() -> None:
+            for p, ds, lo, hi, c in narrowing:
+                value = out.view(ds)[p].item()
+                if not lo <= value <= hi:
+                    raise ConnectionRangeError(
+                        f"connection {c}: value {int(value)} is outside the range of the {c.dst.variable.type} "
+                        f"input ({lo} to {hi}), which would not receive it intact")
+            take()
+
+        return take_checked
 
     def _gather(self, node: _Node, convert: list[tuple[int, int, np.dtype, np.dtype]]):
         """``inp_i = out[src_i]`` for the node's inputs, one ``ndarray.take`` into its input view.
@@ -350,6 +369,29 @@ class MasterAlgorithm:
     def _wrap(self, exc: Exception, k: int) -> SimulationFault:
         return SimulationFault(f"component '{self.current}': {type(exc).__name__}: {exc} at t={self.time(k):.9g} s",
                                component=self.current, time=self.time(k))
+
+
+class ConnectionRangeError(ValueError):
+    """A value that a connection into a narrower integer type (an Int32 output into an Int8 input) would wrap."""
+
+
+_Narrowing = tuple[int, np.dtype, int, int, Any]
+"""A narrowing connection's check: source position in ``out``, its dtype there, the input type's least and
+greatest values, the connection."""
+
+
+def _narrowing(system: System, name: str, writes: Sequence[Variable], origin: Sequence[tuple[str, str]],
+               pos: Mapping[tuple[str, str], int], dtype: Mapping[tuple[str, str], np.dtype]) -> list[_Narrowing]:
+    """The checks of component ``name``'s inputs fed from an integer type with values beyond the input type's."""
+    by_dst = {(c.dst.component, c.dst.variable.name): c for c in system.connections}
+    checks = []
+    for v, o in zip(writes, origin, strict=True):
+        c = by_dst[(name, v.name)]
+        src = integer_range(c.src.variable.type, system.instances[c.src.component].interface.fmi_version)
+        dst = integer_range(v.type, system.instances[name].interface.fmi_version)
+        if src is not None and dst is not None and not (dst[0] <= src[0] and src[1] <= dst[1]):
+            checks.append((pos[o], dtype[o], dst[0], dst[1], c))
+    return checks
 
 
 class GaussSeidel(MasterAlgorithm):

@@ -46,6 +46,7 @@ __all__ = [
     "check_start_value",
     "check_times",
     "declared_bounds",
+    "integer_range",
     "is_positive_number",
     "metric_window_warnings",
     "recorder_bytes",
@@ -57,6 +58,14 @@ INTEGER_RANGES: dict[str, tuple[int, int]] = {
     "Int32": (-2**31, 2**31 - 1), "UInt32": (0, 2**32 - 1), "Int64": (-2**63, 2**63 - 1), "UInt64": (0, 2**64 - 1),
 }
 """FMI integer type -> (least, greatest) value: C int (int32) for FMI 1.0/2.0 Integer and Enumeration."""
+
+
+def integer_range(fmi_type: str, fmi_version: str) -> tuple[int, int] | None:
+    """The (least, greatest) value of the FMI integer type ``fmi_type`` in FMI ``fmi_version`` (an FMI 3.0
+    Enumeration is an Int64), or None for a type that is not an integer."""
+    if fmi_type == "Enumeration" and str(fmi_version).startswith("3"):
+        return INTEGER_RANGES["Int64"]
+    return INTEGER_RANGES.get(fmi_type)
 MEMORY_FRACTION = 0.8
 """Share of the available memory a run's recorder may take."""
 

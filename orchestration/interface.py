@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from . import fmi1_capabilities
 from .errors import ScenarioError
 from .names import element_of
 
@@ -279,7 +280,7 @@ def interface_from_model_description(md: Any, path: Path | None = None, *, cosim
         model_identifier=str(cs.modelIdentifier if cs is not None else md.modelName), variables=variables,
         dependencies=deps,
         declares_dependencies=not assumed, assumed_outputs=assumed,
-        can_handle_variable_step=bool(getattr(cs, "canHandleVariableCommunicationStepSize", True)),
+        can_handle_variable_step=fmi1_capabilities.can_handle_variable_step(md, path),
         generation_tool=str(md.generationTool or ""), cosimulation=md.coSimulation is not None)
 
 
@@ -350,7 +351,7 @@ def kept_interface(path: Path, *, cosimulation: bool = True) -> FMUInterface:
     def compute() -> FMUInterface:
         return interface_from_model_description(read_model_description(path), path, cosimulation=cosimulation)
 
-    name = "interface-" + fmu_cache.code_key([__file__], "cs" if cosimulation else "any")
+    name = "interface-" + fmu_cache.code_key([__file__, fmi1_capabilities.__file__], "cs" if cosimulation else "any")
     itf = fmu_cache.kept(path, name, compute, lambda copy: isinstance(copy, FMUInterface))
     itf.path = path
     return itf

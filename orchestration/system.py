@@ -26,6 +26,7 @@ that the run side needs nothing from the scenario it came from.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -228,15 +229,32 @@ def _convert_value(v: Variable, value: Any, file: str, comp: str) -> Any:
     if not checks[v.kind](value):
         raise ScenarioError(f"start value {value!r} does not fit the {v.type} variable", file=file, component=comp,
                             variable=v.name)
-    return float(value) if v.kind == "real" else value
+    if v.kind != "real":
+        return value
+    try:
+        real = float(value)
+    except OverflowError:  # an int beyond the doubles
+        real = math.inf
+    if not math.isfinite(real):
+        raise ScenarioError(f"value {value!r} of the {v.type} variable is not a finite number (a Real the FMU is "
+                            "given before or during the run must be finite)", file=file, component=comp,
+                            variable=v.name)
+    return real
 
 
 def _check_settable(v: Variable, itf: FMUInterface, file: str, comp: str) -> None:
+    """Refuse a start value on a variable that cannot take one: FMI 2.0/3.0 parameters, inputs and exact or
+    approx initial values can; FMI 1.0, which has no ``initial``, sets every variable that declares a start
+    value before ``fmiInitializeSlave`` (its outputs and states with ``start``, e.g. Dahlquist's ``x``)."""
     settable = v.causality in ("parameter", "input") or v.initial in ("exact", "approx")
+    fmi1 = itf.fmi_version == "1.0"
+    if fmi1:
+        settable = settable or v.start is not None
     if v.variability == "constant" or v.causality == "independent" or not settable:
+        what = (f"initial {v.initial}); settable are parameters, inputs and exact/approx initial values" if not fmi1
+                else "no start value declared); settable in FMI 1.0 are inputs and variables that declare a start")
         raise ScenarioError(
-            f"cannot set a start value on a {v.causality} variable (variability {v.variability}, "
-            f"initial {v.initial}); settable are parameters, inputs and exact/approx initial values",
+            f"cannot set a start value on a {v.causality} variable (variability {v.variability}, {what}",
             file=file, component=comp, variable=v.name, suggestions=suggest(v.name, itf.names("parameter")))
 
 
