@@ -17,7 +17,8 @@ Format: namespace ``http://opensimulationplatform.com/MSMI/OSPSystemStructure``,
 
 A component stepping every ``m`` base steps gets ``stepSize = m h``. Start values (after the
 variant, overrides and the seed) become initial values. FMU sources are written relative to the
-XML file, or the FMUs are copied beside it (``copy_fmus=True``) to make a self-contained folder.
+XML file, or the FMUs are copied beside it (``copy_fmus=True``) to make a self-contained folder,
+under the names they have in the ``.ssp`` of the same system (:func:`orchestration.ssp.fmu_file_names`).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from xml.etree import ElementTree as ET
 from .errors import ScenarioError
 from .interface import KIND_TYPE, value_text
 from .scenario import Scenario
+from .ssp import fmu_file_names
 from .system import System, build_system
 
 __all__ = ["OSP_NS", "export_osp", "osp_text"]
@@ -102,19 +104,12 @@ def export_osp(scenario: Scenario | System, dest: str | Path, *, copy_fmus: bool
     dest = Path(dest)
     xml = dest if dest.suffix.lower() == ".xml" else dest / "OspSystemStructure.xml"
     xml.parent.mkdir(parents=True, exist_ok=True)
-    sources: dict[str, str] = {}
-    copied: dict[Path, str] = {}
-    for n, path in system.fmus.items():
-        fmu = path.resolve()
-        if copy_fmus:
-            if fmu not in copied:
-                name = fmu.name
-                while name in copied.values():
-                    name = f"{fmu.stem}_{len(copied)}.fmu"
-                shutil.copy2(fmu, xml.parent / name)
-                copied[fmu] = name
-            sources[n] = copied[fmu]
-        else:
-            sources[n] = Path(os.path.relpath(fmu, xml.parent.resolve())).as_posix()
+    if copy_fmus:
+        sources = fmu_file_names(system)  # the names of the same FMUs in the .ssp's resources/
+        for name, fmu in {name: system.fmus[n] for n, name in sources.items()}.items():  # each file once
+            shutil.copy2(fmu, xml.parent / name)
+    else:
+        sources = {n: Path(os.path.relpath(path.resolve(), xml.parent.resolve())).as_posix()
+                   for n, path in system.fmus.items()}
     xml.write_text(osp_text(system, sources))
     return xml

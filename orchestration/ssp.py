@@ -4,10 +4,18 @@
 (a zip)::
 
     SystemStructure.ssd          components, connectors (type, unit), connections, parameter
-                                 bindings, units, default experiment
+                                 bindings, enumerations, units, default experiment
     resources/<Model>.fmu        every FMU, once
     resources/<component>.ssv    the parameter values, when ``parameter_files=True``
                                  (else they are inline in the SSD)
+
+Every input and output gets a connector, and every parameter with a start value, except those of
+type Enumeration that no connection uses (an SSD need not list every variable, and libcosim cannot
+read Enumeration connectors at all). A connected Enumeration variable's connector is
+``<ssc:Enumeration name="T"/>``, ``T`` an entry of the SSD's ``ssd:Enumerations`` written from the
+FMU's type definition (its name and items; one entry per distinct definition, a name taken by a
+different definition suffixed ``_2``, ``_3``, ...). Start values of Enumeration variables are written
+as ``ssv:Integer`` (the FMI value, where SSP's ``ssv:Enumeration`` would need the item's name).
 
 Parameter sets are named ``parameter_set`` (default ``"default"``): libcosim applies the first
 set of each component, ecos only the set named when the simulation is initialised. The step is
@@ -27,19 +35,19 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import zipfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
 from .errors import ScenarioError
-from .interface import Variable, read_units, value_text
+from .interface import Variable, read_model_description, read_units, value_text
 from .scenario import Scenario, scenario_table
 from .system import Instance, System, build_system
 
 __all__ = ["FMU_MIME", "NS", "OSP_ANNOTATION", "SSD_NAME", "UUV_ANNOTATION", "ExportedSSP", "export_ssp",
-           "scenario_annotation", "ssd_text"]
+           "fmu_file_names", "scenario_annotation", "ssd_text"]
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -94,15 +102,69 @@ class ExportedSSP:
     step: float
 
 
-def _type_element(parent: ET.Element, ns: str, var: Variable, *, value: Any = None, unit: bool = True) -> None:
+def _unique(name: str, taken: Callable[[str], bool]) -> str:
+    """``name``, or the first of ``<stem>_2<suffix>``, ``<stem>_3<suffix>``, ... not ``taken`` (suffix ``.fmu``)."""
+    stem, suffix = (name[:-4], name[-4:]) if name.lower().endswith(".fmu") else (name, "")
+    out, i = name, 2
+    while taken(out):
+        out, i = f"{stem}_{i}{suffix}", i + 1
+    return out
+
+
+class _Enumerations:
+    """The ``ssc:Enumeration`` definitions the connectors refer to, collected while they are written.
+
+    One entry per distinct definition (name and items); the FMU's type name is kept unless another
+    FMU's different type of the same name took it first, then it is suffixed (:func:`_unique`).
+    """
+
+    def __init__(self) -> None:
+        self.items: dict[str, tuple[tuple[str, int], ...]] = {}
+        """SSD enumeration name -> ``(item name, value)`` in the FMU's order."""
+
+    def name_of(self, fmu: Path, var: Variable, component: str) -> str:
+        """The SSD name of the enumeration type of ``var`` (a variable of ``fmu``), its definition kept."""
+        sv = next((v for v in read_model_description(fmu).modelVariables if v.name == var.name), None)
+        declared = getattr(sv, "declaredType", None)
+        if declared is None or not declared.items:
+            raise ScenarioError(f"the Enumeration variable has no enumeration type with items in {fmu.name}",
+                                component=component, variable=var.name)
+        # FMI 1.0 items have no value attribute: fmpy numbers them 1, 2, ... as FMI 1.0 does
+        items = tuple((str(i.name), int(i.value)) for i in declared.items)
+        name = _unique(str(declared.name), lambda n: n in self.items and self.items[n] != items)
+        self.items[name] = items
+        return name
+
+    def write(self, root: ET.Element) -> None:
+        """``ssd:Enumerations`` (nothing when no connector uses one), to be placed after ``ssd:System``."""
+        if not self.items:
+            return
+        enums = ET.SubElement(root, q("ssd", "Enumerations"))
+        for name, items in self.items.items():
+            e = ET.SubElement(enums, q("ssc", "Enumeration"), {"name": name})
+            for item, value in items:
+                ET.SubElement(e, q("ssc", "Item"), {"name": item, "value": str(value)})
+
+
+def _type_element(parent: ET.Element, ns: str, var: Variable, *, value: Any = None, unit: bool = True,
+                  enumeration: str | None = None) -> None:
+    """The typed child (``ssc:Real``, ``ssv:Integer``, ...) of a connector or parameter.
+
+    ``enumeration`` is the SSD name of an Enumeration connector's type; a value of an Enumeration
+    variable is written as ``Integer`` (SSP's enumeration values are item names, FMI's the integers).
+    """
     typ = var.ssp_type
     if typ is None:
         raise ScenarioError(f"variables of type {var.type} cannot be written to SSP", variable=var.name)
     attrs: dict[str, str] = {}
     if value is not None:
         if typ == "Enumeration":
-            typ = "Integer"  # SSP enumerations are by name; FMI start values are the integers
+            typ = "Integer"
         attrs["value"] = value_text(typ, value)
+    elif typ == "Enumeration":
+        if enumeration is None:
+            raise ScenarioError("an Enumeration connector needs its enumeration's name", variable=var.name)
+        attrs["name"] = enumeration
     if unit and typ == "Real" and var.unit:
         attrs["unit"] = var.unit
     ET.SubElement(parent, q(ns, typ), attrs)
@@ -147,25 +209,36 @@ def scenario_annotation(sc: Scenario, system: System | None = None) -> dict[str,
     return {"format": ANNOTATION_FORMAT, **table, "components": comps}
 
 
-def _archive_names(system: System) -> dict[str, str]:
-    """Component -> ``resources/<file>.fmu``: one entry per distinct FMU file, names made unique."""
+def fmu_file_names(system: System) -> dict[str, str]:
+    """Component -> file name of its FMU in an export: one name per distinct FMU file (resolved path),
+    the file's own name unless an earlier distinct file took it, then ``<stem>_2.fmu``, ``<stem>_3.fmu``, ...
+
+    The names of the ``.ssp``'s ``resources/`` and of the copies beside ``OspSystemStructure.xml``
+    (:func:`orchestration.osp.export_osp`), so that the two exports of one system name the FMUs alike.
+    """
     by_file: dict[Path, str] = {}
-    used: set[str] = set()
     out: dict[str, str] = {}
     for n, path in system.fmus.items():
         fmu = path.resolve()
         if fmu not in by_file:
-            stem, name, i = fmu.stem, fmu.name, 2
-            while name in used:
-                name, i = f"{stem}_{i}.fmu", i + 1
-            used.add(name)
-            by_file[fmu] = f"resources/{name}"
+            used = set(by_file.values())
+            by_file[fmu] = _unique(fmu.name, used.__contains__)
         out[n] = by_file[fmu]
     return out
 
 
-def _connectors(comp: ET.Element, inst: Instance, units_used: set[str]) -> None:
-    """Inputs, outputs and the parameters with a start value, with their types and units."""
+def _archive_names(system: System) -> dict[str, str]:
+    """Component -> ``resources/<file>.fmu`` (:func:`fmu_file_names`)."""
+    return {n: f"resources/{name}" for n, name in fmu_file_names(system).items()}
+
+
+def _connectors(comp: ET.Element, n: str, system: System, units_used: set[str], connected: set[tuple[str, str]],
+                enums: _Enumerations) -> None:
+    """Inputs, outputs and the parameters with a start value, with their types and units.
+
+    Enumeration variables only when a connection uses them (``connected``: ``(component, variable)``).
+    """
+    inst = system.instances[n]
     connectors = ET.SubElement(comp, q("ssd", "Connectors"))
     bound = {sv.variable.name for sv in inst.start_values}
     for v in inst.interface.variables.values():
@@ -174,10 +247,15 @@ def _connectors(comp: ET.Element, inst: Instance, units_used: set[str]) -> None:
             kind = "parameter"
         if kind is None or v.ssp_type in (None, "Binary"):
             continue
+        enumeration = None
+        if v.ssp_type == "Enumeration":
+            if (n, v.name) not in connected:
+                continue
+            enumeration = enums.name_of(system.fmus[n], v, n)
         attrs = {"name": v.name, "kind": kind}
         if v.description:
             attrs["description"] = v.description
-        _type_element(ET.SubElement(connectors, q("ssd", "Connector"), attrs), "ssc", v)
+        _type_element(ET.SubElement(connectors, q("ssd", "Connector"), attrs), "ssc", v, enumeration=enumeration)
         if v.unit and v.kind == "real":
             units_used.add(v.unit)
     if not len(connectors):
@@ -216,16 +294,20 @@ def _units(root: ET.Element, system: System, units_used: set[str]) -> None:
 
 
 def _elements(system_el: ET.Element, system: System, sources: Mapping[str, str], parameter_set: str,
-              parameter_files: bool) -> tuple[set[str], dict[str, str]]:
-    """``ssd:Elements`` and ``ssd:Connections``; the units used and the ``.ssv`` files written."""
+              parameter_files: bool, enums: _Enumerations) -> tuple[set[str], dict[str, str]]:
+    """``ssd:Elements`` and ``ssd:Connections``; the units used and the ``.ssv`` files written.
+
+    The enumerations the connectors use are added to ``enums``.
+    """
     elements = ET.SubElement(system_el, q("ssd", "Elements"))
     units_used: set[str] = set()
     ssv_files: dict[str, str] = {}
+    connected = {(r.component, r.variable.name) for c in system.connections for r in (c.src, c.dst)}
     for n, inst in system.instances.items():
         comp = ET.SubElement(elements, q("ssd", "Component"), {"name": n, "type": FMU_MIME, "source": sources[n]})
         if system.scenario.components[n].description:
             comp.set("description", system.scenario.components[n].description)
-        _connectors(comp, inst, units_used)
+        _connectors(comp, n, system, units_used, connected, enums)
         _bindings(comp, n, inst, parameter_set, parameter_files, ssv_files)
         if inst.step_multiple != 1:
             ann = _annotation(comp, OSP_ANNOTATION)
@@ -272,7 +354,9 @@ def ssd_text(system: System, *, parameter_set: str = "default", parameter_files:
     if sc.description:
         root.set("description", sc.description)
     system_el = ET.SubElement(root, q("ssd", "System"), {"name": sc.name.replace(":", "_")})
-    units_used, ssv_files = _elements(system_el, system, sources, parameter_set, parameter_files)
+    enums = _Enumerations()
+    units_used, ssv_files = _elements(system_el, system, sources, parameter_set, parameter_files, enums)
+    enums.write(root)
     _units(root, system, units_used)
     exp = ET.SubElement(root, q("ssd", "DefaultExperiment"), {"startTime": _num(system.t0),
                                                               "stopTime": _num(system.stop)})
