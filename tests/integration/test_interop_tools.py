@@ -169,6 +169,7 @@ def test_ecos_command_line_tool_needs_and_works_with_the_preflight_environment(e
     ecos.chmod(0o755)
     (tmp_path / "run").mkdir()
     tmp_path = tmp_path / "run"
+    env = {**env, "TMPDIR": str(tmp_path)}  # ecos unpacks the SSP and its FMUs there, and leaves them
     cmd = [str(ecos), "simulate", "--path", str(ssp.path), "--stopTime", repr(STOP), "--stepSize", repr(H),
            "--parameterSet", ssp.parameter_set, "--noParallel", "--logLevel", "warn"]
     pf = preflight(sc.components["plant"].fmu)

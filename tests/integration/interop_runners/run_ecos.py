@@ -15,6 +15,8 @@ from __future__ import annotations
 import csv
 import sys
 
+from _scratch import exit_clean, scratch
+
 
 def _getter(sim: object, identifier: str) -> object:
     """``sim.get_real`` or, for an Integer or Boolean variable, ``get_integer`` / ``get_bool``."""
@@ -28,6 +30,18 @@ def _getter(sim: object, identifier: str) -> object:
 
 
 def main(argv: list[str]) -> int:
+    with scratch() as folder:  # ecos's copies of the SSP and its FMUs go there and are removed with it
+        try:
+            status = run(argv)
+        except Exception as exc:  # ecospy raises plain Exception with ecos's last error message
+            print(f"ecos failed: {exc}", file=sys.stderr)
+            status = 3
+        exit_clean(folder, status)
+    return status
+
+
+def run(argv: list[str]) -> int:
+    """The run (see the module docstring); returns the exit status."""
     ssp, step, stop, pset, out, names = argv[0], float(argv[1]), float(argv[2]), argv[3], argv[4], argv[5:]
     from ecospy import EcosSimulation
     from ecospy.lib import EcosLib
@@ -48,15 +62,8 @@ def main(argv: list[str]) -> int:
         w.writerow(["time", *names])
         for row in rows:
             w.writerow([repr(x) for x in row])
-    # the project's exit policy: the pythonfmu FMUs loaded here can abort the interpreter's teardown
-    from orchestration.process_exit import exit_process
-
-    exit_process(0)
+    return 0
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main(sys.argv[1:]))
-    except Exception as exc:  # ecospy raises plain Exception with ecos's last error message
-        print(f"ecos failed: {exc}", file=sys.stderr)
-        sys.exit(3)
+    sys.exit(main(sys.argv[1:]))

@@ -18,6 +18,8 @@ import csv
 import sys
 from pathlib import Path
 
+from _scratch import exit_clean, scratch
+
 NS_PER_S = 1_000_000_000
 
 
@@ -47,6 +49,14 @@ def _samples(observer: object, index: int, vr: int, count: int, integer: bool = 
 
 
 def main(argv: list[str]) -> int:
+    with scratch() as folder:  # libcosim's FMU copies go there and are removed with it
+        status = run(argv)
+        exit_clean(folder, status)
+    return status
+
+
+def run(argv: list[str]) -> int:
+    """The run (see the module docstring); returns the exit status."""
     config, step, stop, out, names = argv[0], float(argv[1]), float(argv[2]), argv[3], argv[4:]
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
@@ -98,10 +108,7 @@ def main(argv: list[str]) -> int:
         w.writerow(["time", *names])
         for i, t in enumerate(times):
             w.writerow([repr(t), *(repr(col[i]) for col in columns)])
-    # the project's exit policy: the pythonfmu FMUs loaded here can abort the interpreter's teardown
-    from orchestration.process_exit import exit_process
-
-    exit_process(0)
+    return 0
 
 
 if __name__ == "__main__":
