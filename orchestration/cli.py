@@ -168,6 +168,7 @@ def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, ro
             from . import report
 
             print(f"  interactive report: {report.write_report(result, Path(out) / 'report.html')}")
+            _list_in_manifest(result, "report.html")
         problem = _figures_written(result, figures)
     for k, v in result.metrics.items():
         print(f"  {k} = {v:.6g}")
@@ -178,6 +179,17 @@ def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, ro
         print(f"error: {problem}", file=sys.stderr)
         return EXIT_FAULT
     return EXIT_OK
+
+
+def _list_in_manifest(result: Any, name: str) -> None:
+    """Add the file ``name`` of the run's folder, written after the manifest, to the manifest's ``files``."""
+    files = result.manifest.setdefault("files", [])
+    if name in files or result.out_dir is None:
+        return
+    from .observers import write_json
+
+    files.append(name)
+    write_json(Path(result.out_dir) / "manifest.json", result.manifest)
 
 
 def _figures_written(result: Any, figures: Any) -> str | None:

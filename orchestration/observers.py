@@ -395,7 +395,9 @@ def build_manifest(system: System, *, algorithm: str, step: float, status: str, 
         "simulation": {"start": sim.start, "stop": sim.stop, "step": step, "algorithm": algorithm,
                        "seed": sim.seed, "seed_to": sim.seed_to, "n_steps": n_steps, "steps_done": steps_done},
         "order": system.order,
-        "delayed_connections": [str(c) for c in system.delayed],
+        # the connections Gauss-Seidel delays to break loops (under Jacobi every connection carries the value
+        # of the previous communication point, and none is delayed beyond that)
+        "delayed_connections": [str(c) for c in system.delayed] if algorithm == "gauss-seidel" else [],
         "components": fmus,
         "connections": [str(c) for c in system.connections],
         "status": status,

@@ -325,8 +325,9 @@ def test_cli_a_used_folder_is_refused_and_overwrite_leaves_only_the_new_run(
     assert manifest["status"] == "fault"
     # the earlier run's 201 rows are gone: the CSV is the failed run's own (up to t = 1 s)
     assert read_csv(out / "signals.csv")[1].shape[0] == 101
-    # report.html is written after the manifest
-    assert sorted(p.name for p in out.iterdir()) == sorted([*manifest["files"], "my_notes.txt", "report.html"])
+    # report.html, written after the manifest, is added to its files then
+    assert "report.html" in manifest["files"]
+    assert sorted(p.name for p in out.iterdir()) == sorted([*manifest["files"], "my_notes.txt"])
 
 
 def test_cli_a_second_run_into_a_folder_in_use_is_refused(s1_file: Path, tmp_path: Path,

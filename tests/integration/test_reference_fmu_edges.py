@@ -201,3 +201,22 @@ def test_the_same_narrowing_fault_with_the_input_fmu_isolated(tmp_path, fmus):
     assert error_lines(isolated.stderr) == error_lines(inproc.stderr)
     assert (tmp_path / "p" / "signals.csv").read_bytes() == (tmp_path / "i" / "signals.csv").read_bytes()
     shutil.rmtree(tmp_path / "p")
+
+
+# --------------------------------------------------------------------------- the manifest
+
+
+@pytest.mark.parametrize(("algorithm", "delayed"), [
+    ("gauss-seidel", ["b.Float64_continuous_output -> a.Float64_continuous_input"]), ("jacobi", [])])
+def test_the_manifest_lists_delayed_connections_under_gauss_seidel_only(tmp_path, fmus, algorithm, delayed):
+    fmu = fmus[("Feedthrough", "2")]
+    path = write(tmp_path, f'[simulation]\nstop = 0.5\nstep = 0.1\nalgorithm = "{algorithm}"\n'
+                           f'[components.a]\nfmu = "{fmu}"\n[components.b]\nfmu = "{fmu}"\n'
+                           '[[connections]]\nfrom = "a.Float64_continuous_output"\nto = "b.Float64_continuous_input"\n'
+                           '[[connections]]\nfrom = "b.Float64_continuous_output"\nto = "a.Float64_continuous_input"\n'
+                           "delay = true\n")
+    done = run_cli(["run", str(path), "--out", str(tmp_path / "o")])
+    assert done.returncode == 0, done.stderr
+    manifest = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    assert manifest["delayed_connections"] == delayed
+    assert "report.html" in manifest["files"] and (tmp_path / "o" / "report.html").is_file()
