@@ -274,6 +274,8 @@ def _inspect(path: Path) -> int:
     here = binary_name(itf.fmi_version, itf.model_identifier)
     print(f"  cannot run here: {problem}" if problem else f"  runs here: {here}")
     print(f"  direct-feedthrough dependencies declared: {'yes' if itf.declares_dependencies else 'no (assumed)'}")
+    if itf.duplicate_names:
+        print(f"  declared more than once (the last declaration listed and used): {', '.join(itf.duplicate_names)}")
     rows = [("name", "vr", "causality", "variability", "type", "unit", "start", "description")]
     for v in itf.variables.values():
         rows.append((v.name, str(v.value_reference), v.causality, v.variability, v.type, v.unit or "",
@@ -300,7 +302,8 @@ def _add_validate(sub: Any) -> None:
     v = sub.add_parser("validate", help="check a scenario (all load-time checks) or an FMU")
     v.add_argument("path", type=Path)
     v.add_argument("--variant")
-    v.add_argument("--strict", action="store_true", help="FMU: fail on any problem fmpy's validator reports")
+    v.add_argument("--strict", action="store_true",
+                   help="FMU: fail on any problem fmpy's validator reports, or if it cannot run on this machine")
     _add_time_options(v)
     _add_loop_options(v)
     v.set_defaults(handler=lambda args: _validate(args.path, args.variant, args.strict, step=args.step,
@@ -312,11 +315,12 @@ def _validate_fmu(path: Path, strict: bool) -> int:
 
     checks.check_fmu_archive(path)
     itf = load_interface(path, cosimulation=False)
-    problems = validate_fmu(str(path))
+    problems = [f"fmpy validation: {pr}" for pr in validate_fmu(str(path))]
     if (problem := _binary_problem(path, itf)) is not None:
-        problems = [*problems, problem]
+        # a valid FMU that cannot run on this machine (`run` refuses it): a warning, an error with --strict
+        problems = [*problems, f"cannot run here: {problem}"]
     for pr in problems:
-        print(f"{'error' if strict else 'warning'}: {path}: fmpy validation: {pr}")
+        print(f"{'error' if strict else 'warning'}: {path}: {pr}")
     print(f"{path}: {itf.model_name}, FMI {itf.fmi_version}, {len(itf.names('input'))} inputs, "
           f"{len(itf.names('output'))} outputs, {len(itf.names('parameter'))} parameters"
           + ("" if itf.declares_dependencies else "; output dependencies not declared (feedthrough assumed)"))

@@ -192,6 +192,8 @@ class FMUInterface:
         Outputs whose dependencies were assumed (the FMI default: every input), not declared.
     cosimulation : bool
         The FMU has a co-simulation interface (False only from ``load_interface(cosimulation=False)``).
+    duplicate_names : tuple of str
+        Names the model description declares more than once (the last declaration of each is kept).
     """
 
     path: Path | None
@@ -206,6 +208,7 @@ class FMUInterface:
     generation_tool: str = ""
     assumed_outputs: frozenset[str] = frozenset()
     cosimulation: bool = True
+    duplicate_names: tuple[str, ...] = ()
 
     def assumes(self, output: str) -> bool:
         """True when the dependencies of ``output`` are assumed rather than declared."""
@@ -265,7 +268,10 @@ def interface_from_model_description(md: Any, path: Path | None = None, *, cosim
         raise ScenarioError(f"the FMU has no CoSimulation interface: it implements {' and '.join(kinds) or 'none'} "
                             "only, and the master runs co-simulation FMUs", file=file)
     variables: dict[str, Variable] = {}
+    duplicates: list[str] = []
     for v in md.modelVariables:
+        if v.name in variables and v.name not in duplicates:
+            duplicates.append(v.name)
         unit = v.unit
         if unit is None and v.declaredType is not None:
             unit = getattr(v.declaredType, "unit", None)
@@ -281,7 +287,8 @@ def interface_from_model_description(md: Any, path: Path | None = None, *, cosim
         dependencies=deps,
         declares_dependencies=not assumed, assumed_outputs=assumed,
         can_handle_variable_step=fmi1_capabilities.can_handle_variable_step(md, path),
-        generation_tool=str(md.generationTool or ""), cosimulation=md.coSimulation is not None)
+        generation_tool=str(md.generationTool or ""), cosimulation=md.coSimulation is not None,
+        duplicate_names=tuple(duplicates))
 
 
 _CACHE: dict[tuple[str, int, int, bool], FMUInterface] = {}

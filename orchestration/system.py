@@ -586,6 +586,8 @@ def build_system(scenario: Scenario, interfaces: Mapping[str, FMUInterface] | No
     instances = _instances(scenario, itfs, n_steps)
     conns = _connections(scenario, itfs, warn)
     _warn_unconnected(instances, conns, scenario.file, warn)
+    warn += [f"{scenario.file}: component '{n}': its FMU declares {', '.join(itf.duplicate_names)} more than once; "
+             "the last declaration of each is used" for n, itf in itfs.items() if itf.duplicate_names]
     chosen = _chosen_delays(scenario, itfs, conns)
     breaks = break_loops(conns, instances, sim.algorithm, chosen, scenario.file)
     warn += loop_warnings(breaks, scenario.file)

@@ -17,8 +17,10 @@ from pathlib import Path
 import pytest
 from c_fmus import typed_fmu
 
+import orchestration
 from orchestration.cli import main
 from orchestration.interface import binary_name, platform_folder
+from orchestration.scenario import load_any
 
 pytestmark = [pytest.mark.integration, pytest.mark.system_packages("gcc", "libc6-dev")]
 
@@ -68,8 +70,8 @@ def test_a_binary_for_another_platform_only_is_reported(typed, tmp_path, capsys)
     assert main(["inspect", str(win)]) == 0
     assert "cannot run here: no binary for this platform, binaries/x86_64-linux/Typed3.so (platforms in the " \
            "FMU: x86_64-windows)" in capsys.readouterr().out
-    assert main(["validate", str(win)]) == 0  # a warning
-    assert "warning:" in capsys.readouterr().out
+    assert main(["validate", str(win)]) == 0  # a valid FMU, for another machine: a warning
+    assert f"warning: {win}: cannot run here: no binary for this platform" in capsys.readouterr().out
     assert main(["validate", str(win), "--strict"]) == 2
 
 
@@ -80,6 +82,7 @@ def test_a_model_exchange_only_fmu_is_described_but_not_runnable(typed, tmp_path
     out = capsys.readouterr().out
     assert "cannot run here: no co-simulation interface" in out and "u_real" in out
     assert main(["validate", str(me), "--strict"]) == 2
+    assert f"error: {me}: cannot run here: no co-simulation interface" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("name", ["OSOM", "DPController"])
@@ -89,3 +92,13 @@ def test_foreign_fmi1_fmus(capsys, name: str) -> None:
     assert "FMI 1.0" in out and "dependencies declared: no (assumed)" in out
     if name == "DPController":  # fmpy's validator takes ~15 s of CPU on OSOM's 158 parameters
         assert main(["validate", str(FOREIGN / "dp-ship" / f"{name}.fmu")]) == 0
+
+
+def test_names_declared_twice_are_reported_by_inspect_and_at_load(capsys) -> None:
+    """OSP's DPController declares iepsi, iex and iey twice (value references 18-20 and 27-29)."""
+    fmu = FOREIGN / "dp-ship" / "DPController.fmu"
+    assert main(["inspect", str(fmu)]) == 0
+    assert "declared more than once (the last declaration listed and used): iepsi, iex, iey" in capsys.readouterr().out
+    system = orchestration.build_system(load_any(FOREIGN / "dp-ship", stop=1.0), emit_warnings=False)
+    (line,) = [w for w in system.warnings if "more than once" in w]
+    assert "component 'DP Controller': its FMU declares iepsi, iex, iey more than once" in line
