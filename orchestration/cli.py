@@ -164,6 +164,7 @@ def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, ro
             return EXIT_FAULT
         print(f"{sc.name}: {result.status}, {result.steps_done}/{result.n_steps} steps "
               f"({system.algorithm}, h={system.h:g} s) in {result.wall_time:.3g} s -> {out}")
+        _warn_logged_errors(result)
         if not args.no_plots:
             from . import report
 
@@ -179,6 +180,15 @@ def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, ro
         print(f"error: {problem}", file=sys.stderr)
         return EXIT_FAULT
     return EXIT_OK
+
+
+def _warn_logged_errors(result: Any) -> None:
+    """One warning line per component whose FMU logged errors in a run that went on (its calls returned OK)."""
+    if result.fault is not None:
+        return  # the fault's message quotes the FMU's log
+    for name, errors in result.manifest.get("fmu_logged_errors", {}).items():
+        print(f"warning: component '{name}': its FMU logged {errors['count']} error message(s) while its calls "
+              f"returned OK (manifest.json, fmu_logged_errors); the first: {errors['first']}", file=sys.stderr)
 
 
 def _list_in_manifest(result: Any, name: str) -> None:

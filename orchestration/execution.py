@@ -47,6 +47,22 @@ __all__ = ["Execution", "RunResult", "SlaveFactory", "run"]
 SlaveFactory = Callable[[str, Instance, Path], Slave]
 
 
+ERROR_LABELS = ("[ERROR]", "[FATAL]")
+"""How an FMU's log messages of status error and fatal start in a slave's ``log``."""
+
+
+def logged_errors(slaves: Mapping[str, Slave]) -> dict[str, dict[str, Any]]:
+    """Component -> ``{"count", "first", "last"}`` of the error and fatal messages its FMU logged, as far as the
+    slave's ``log`` keeps them (its last 200 messages): an FMU may log an error and still return OK (the FMI
+    1.0 Stair does when its counter passes its maximum), and the run then says so instead of nothing."""
+    found = {}
+    for name, slave in slaves.items():
+        errors = [m for m in getattr(slave, "log", ()) if isinstance(m, str) and m.startswith(ERROR_LABELS)]
+        if errors:
+            found[name] = {"count": len(errors), "first": errors[0], "last": errors[-1]}
+    return found
+
+
 def default_slave_factory(name: str, instance: Instance, fmu: Path) -> Slave:
     """An :class:`~orchestration.slave.FMUSlave` for the component's FMU file."""
     return FMUSlave(name, fmu, instance.interface)
@@ -164,6 +180,7 @@ class Execution:
         self._interrupted = False
         self._loop_start = 0.0
         self.loop_time = 0.0
+        self.logged_errors: dict[str, dict[str, Any]] = {}
         self.termination: Termination | None = None
         self.record_memory = record_memory
         self.status = "ok"
@@ -186,6 +203,7 @@ class Execution:
                 self.slaves[name].close()
             except Exception as exc:  # close() must not raise; keep cleaning up the others
                 self.system.warnings.append(f"component '{name}': close failed: {exc}")
+        self.logged_errors = logged_errors(self.slaves)
 
     def run(self, out_dir: str | Path | None = None) -> RunResult:
         """Run to the stop time (or the first fault) and write the results to ``out_dir``.
@@ -366,6 +384,7 @@ class Execution:
                                   steps_done=steps_done, n_steps=n_steps, fault=str(fault) if fault else None,
                                   files=[str(f.name) for f in files] + (["manifest.json"] if out else []))
         manifest["loop_time_s"] = self.loop_time
+        manifest["fmu_logged_errors"] = self.logged_errors
         end = self.termination
         manifest["termination"] = ({"component": end.component, "time": end.time, "message": str(end)}
                                    if end is not None else None)

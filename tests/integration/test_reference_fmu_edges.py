@@ -220,3 +220,18 @@ def test_the_manifest_lists_delayed_connections_under_gauss_seidel_only(tmp_path
     manifest = json.loads((tmp_path / "o" / "manifest.json").read_text())
     assert manifest["delayed_connections"] == delayed
     assert "report.html" in manifest["files"] and (tmp_path / "o" / "report.html").is_file()
+
+
+@pytest.mark.parametrize("isolate", [[], ["--isolate", "all"]])
+def test_an_error_the_fmu_logs_while_its_calls_return_ok_is_reported(tmp_path, fmus, isolate):
+    """The FMI 1.0 Stair logs ``logError(comp, "Variable \\"counter\\" cannot be incremented for values >= 10.")``
+    (its model.c) when its counter passes its maximum, and its fmiDoStep still returns fmiOK."""
+    fmu = fmus[("Stair", "1")]
+    path = write(tmp_path, f'[simulation]\nstop = 10.0\nstep = 1.0\n[components.m]\nfmu = "{fmu}"\n')
+    done = run_cli(["run", str(path), "--out", str(tmp_path / "o"), "--no-plots", *isolate])
+    assert done.returncode == 0, done.stderr
+    said = 'Variable "counter" cannot be incremented for values >= 10.'
+    (line,) = [w for w in done.stderr.splitlines() if w.startswith("warning: component 'm'")]
+    assert "logged 1 error message(s) while its calls returned OK" in line and line.endswith(said)
+    errors = json.loads((tmp_path / "o" / "manifest.json").read_text())["fmu_logged_errors"]
+    assert errors["m"]["count"] == 1 and errors["m"]["first"].endswith(said)
