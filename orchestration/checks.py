@@ -66,6 +66,8 @@ def integer_range(fmi_type: str, fmi_version: str) -> tuple[int, int] | None:
     if fmi_type == "Enumeration" and str(fmi_version).startswith("3"):
         return INTEGER_RANGES["Int64"]
     return INTEGER_RANGES.get(fmi_type)
+FLOAT32_MAX = 3.4028234663852886e38
+"""The largest finite single-precision value: the bounds of a Float32 variable that declares none."""
 MEMORY_FRACTION = 0.8
 """Share of the available memory a run's recorder may take."""
 
@@ -167,6 +169,14 @@ def _read_bounds(path: Path) -> dict[str, Bound]:
             continue
         declared = v.declaredType
         low, high = (_number(getattr(v, key, None) or getattr(declared, key, None), kind) for key in ("min", "max"))
+        items = [_number(getattr(item, "value", None), int) for item in getattr(declared, "items", None) or ()]
+        if v.type == "Enumeration" and items and None not in items:
+            # an enumeration's min and max default to its items' smallest and largest value (FMI 2.0 2.2.3)
+            low = min(items) if low is None else low
+            high = max(items) if high is None else high
+        if v.type == "Float32":  # a larger double would reach the FMU as an infinity
+            low = -FLOAT32_MAX if low is None else low
+            high = FLOAT32_MAX if high is None else high
         if (low, high) != (None, None):
             out[v.name] = (low, high)
     return out

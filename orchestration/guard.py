@@ -163,8 +163,10 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
     shared = mmap.mmap(-1, _CRUMB.size)  # anonymous and shared: the child's writes are seen here
     # the child's temporary files (FMU extractions) go to a folder of its own, removed however it ends
     tmp = tempfile.mkdtemp(prefix="uuv-cosim-run-")
-    sys.stdout.flush()
-    sys.stderr.flush()
+    for stream in (sys.stdout, sys.stderr):  # None when the command started with that descriptor closed
+        if stream is not None:
+            with contextlib.suppress(OSError, ValueError):
+                stream.flush()
     pid = os.fork()
     if pid == 0:  # the child: the work, in a process group of its own, dying with the guard
         with contextlib.suppress(OSError):

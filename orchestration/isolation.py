@@ -67,6 +67,7 @@ from __future__ import annotations
 import contextlib
 import os
 import pickle
+import re
 import shutil
 import signal
 import subprocess
@@ -215,6 +216,12 @@ def _memfd(size: int) -> int:
     return fd
 
 
+def _file_safe(label: str, limit: int = 40) -> str:
+    """A component or group name as part of a folder name: letters, digits, ``._-`` kept, others ``_``, at most
+    ``limit`` characters (a component may be named ``a/b`` or be 5000 characters long)."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", label)[:limit] or "_"
+
+
 WORKER_START_VARIABLE = "UUV_COSIM_WORKER_START"
 """Environment variable: ``exec`` starts every worker as a new interpreter (default: forked from the master)."""
 WORKER_STARTS = ("fork", "exec")
@@ -311,7 +318,7 @@ class _WorkerProcess:
         self.label = label
         self.solo = False  # the process hosts one component only (no group): told so with its adoption
         self.members = 0
-        self.tmp = tempfile.mkdtemp(prefix=f"uuv-cosim-worker-{label}-")
+        self.tmp = tempfile.mkdtemp(prefix=f"uuv-cosim-worker-{_file_safe(label)}-")
         self.err = tempfile.TemporaryFile(dir=self.tmp)  # noqa: SIM115 (open for the worker's life)
         parent, child = socket.socketpair()
         try:

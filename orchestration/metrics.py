@@ -74,6 +74,22 @@ class ParsedExpression:
     signals: dict[str, str]  # placeholder identifier -> "component.variable"
 
 
+MAX_EXPRESSION_CHARS = 10_000
+MAX_EXPRESSION_DEPTH = 300
+"""Limits of a metric or plot expression (its length; the depth of its syntax tree, which :func:`evaluate`
+walks recursively)."""
+
+
+def _depth(tree: ast.AST) -> int:
+    """The depth of a syntax tree, counted without recursion."""
+    deepest, stack = 0, [(tree, 1)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        stack.extend((child, d + 1) for child in ast.iter_child_nodes(node))
+    return deepest
+
+
 def parse_expression(text: str, *, where: str = "expression", file: str = "<scenario>") -> ParsedExpression:
     """Parse and check an expression; signal names become placeholders ``__s0``, ``__s1``, ...
 
@@ -94,11 +110,20 @@ def parse_expression(text: str, *, where: str = "expression", file: str = "<scen
             signals[by_name[name]] = name
         return by_name[name]
 
+    if len(text) > MAX_EXPRESSION_CHARS:
+        raise ScenarioError(f"{where}: the expression has {len(text)} characters; at most {MAX_EXPRESSION_CHARS}",
+                            file=file, variable=text[:40] + "...")
     code = _SIGNAL.sub(repl, text)
     try:
         tree = ast.parse(code.strip(), mode="eval")
     except SyntaxError as exc:
         raise ScenarioError(f"{where}: syntax error in '{text}': {exc.msg}", file=file, variable=text) from exc
+    except (RecursionError, MemoryError) as exc:  # nesting beyond the parser's stack
+        raise ScenarioError(f"{where}: the expression is nested too deeply (at most {MAX_EXPRESSION_DEPTH} levels)",
+                            file=file, variable=text[:40] + "...") from exc
+    if _depth(tree) > MAX_EXPRESSION_DEPTH:  # evaluated recursively after the run: refused now
+        raise ScenarioError(f"{where}: the expression is nested too deeply (at most {MAX_EXPRESSION_DEPTH} levels)",
+                            file=file, variable=text[:40] + "...")
     allowed = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Call, ast.Name, ast.Constant, ast.Load,
                *_BINOPS, *_UNOPS)
     callees = {id(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)}

@@ -41,6 +41,10 @@ class OutputFolderError(ScenarioError):
     """The output folder cannot be used (a file, not writable, in use, holds earlier results)."""
 
 
+NAME_MAX = 255
+"""Bytes of a file or folder name that Linux file systems take (``NAME_MAX``)."""
+
+
 def check_file_name(name: str, *, what: str = "file", file: str | None = None) -> str:
     """Check that ``name`` (from a scenario) is a relative path that stays in the output folder.
 
@@ -54,6 +58,9 @@ def check_file_name(name: str, *, what: str = "file", file: str | None = None) -
             or ".." in PurePath(name.replace("\\", "/")).parts:
         raise ScenarioError(f"{what} name {name!r} must be a relative path inside the output folder "
                             "(no absolute path, no '..', no '~')", file=file, variable=what)
+    if (longest := max((len(part.encode("utf-8", "surrogateescape")) for part in p.parts), default=0)) > NAME_MAX:
+        raise ScenarioError(f"{what} name {name[:40]!r}... has a part of {longest} bytes; file systems take at most "
+                            f"{NAME_MAX}", file=file, variable=what)
     return name
 
 

@@ -91,7 +91,7 @@ def exit_process(status: int, *, hosted_fmus: bool = True) -> NoReturn:
     """
     run_cleanups()
     for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(OSError, ValueError):  # a closed or broken stream
+        with contextlib.suppress(OSError, ValueError, AttributeError):  # a closed or broken stream, or None
             stream.flush()
     if not hosted_fmus or hard_exit_needed():
         os._exit(status)

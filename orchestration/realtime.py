@@ -146,15 +146,20 @@ class RealTimePacer:
                 f"{self.t_end - self.t_wall0:.3f} s instead of {n * self.period:.3f} s"]
 
 
+MIN_FACTOR = 1e-6
+"""The slowest pace ``--real-time`` takes (a million times slower than real time: a 10 ms step every 2.8 h); a
+factor of 1e-300 would ask for sleeps beyond what the clock can count."""
+
+
 def factor_argument(text: str) -> float:
-    """argparse type of ``--real-time FACTOR``: a finite number > 0."""
+    """argparse type of ``--real-time FACTOR``: a finite number >= :data:`MIN_FACTOR`."""
     try:
         value = float(text)
     except ValueError:
         value = math.nan
-    if not is_positive_number(value):
-        raise argparse.ArgumentTypeError(f"the real-time factor must be a number > 0 (10 = ten times faster than "
-                                         f"real time), got {text!r}")
+    if not is_positive_number(value) or value < MIN_FACTOR:
+        raise argparse.ArgumentTypeError(f"the real-time factor must be a number >= {MIN_FACTOR:g} (10 = ten times "
+                                         f"faster than real time, 0.1 ten times slower), got {text!r}")
     return value
 
 

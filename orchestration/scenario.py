@@ -521,6 +521,8 @@ def whole_steps(span: float, step: float) -> int | None:
     """``span / step`` when it is a whole number of at least 1 (up to 1e-9 relative, the rounding of
     decimal inputs), else None: the one "whole number of steps" rule (time grid, step hints)."""
     n = span / step
+    if not math.isfinite(n):  # a step of 5e-324 s: more steps than doubles can count
+        return None
     return round(n) if abs(n - round(n)) <= 1e-9 * max(1.0, n) and round(n) >= 1 else None
 
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -52,6 +52,7 @@ __all__ = [
     "System",
     "Variable",
     "build_system",
+    "check_binaries",
     "compress_names",
     "resolve_names",
 ]
@@ -299,6 +300,31 @@ def _interfaces(scenario: Scenario, given: Mapping[str, FMUInterface] | None) ->
     return out
 
 
+def check_binaries(system: System) -> None:
+    """Refuse a system with an FMU that has no binary for this machine, before any FMU is loaded (``run``; the
+    other load-time checks do not need the binaries: ``validate`` and ``export-ssp`` describe such systems)."""
+    for n, inst in system.instances.items():
+        fmu = system.scenario.components[n].fmu
+        if (problem := _binary_problem(fmu, inst.interface)) is not None:
+            raise ScenarioError(f"the FMU cannot run on this machine: {problem} ({fmu})", file=system.scenario.file,
+                                component=n, variable="fmu")
+
+
+def _binary_problem(fmu: Path, itf: FMUInterface) -> str | None:
+    """Why the FMU file has no binary for this platform (None when it has one, or when its archive cannot be
+    read here: loading it then says why)."""
+    import zipfile
+
+    from .interface import missing_binary
+
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            names = z.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return None
+    return missing_binary(names, itf.fmi_version, itf.model_identifier)
+
+
 def _instances(scenario: Scenario, interfaces: Mapping[str, FMUInterface], n_steps: int) -> dict[str, Instance]:
     """Phase 2: start values (the seed bound to ``seed_to`` unless given), step multiples, dependencies."""
     file, sim = scenario.file, scenario.simulation
@@ -429,15 +455,35 @@ class _Dropped:
                 f"name (its connections are checked as usual): " + "; ".join(self.items)]
 
 
+NUMERIC_KINDS = ("real", "integer", "boolean")
+"""Kinds of value a metric or a figure can take (String and Binary variables are recorded, not plotted)."""
+
+
+def _numeric(refs: Sequence[Ref], file: str, where: str) -> None:
+    """Refuse a metric or plot naming a String or Binary variable (it would fail after the run)."""
+    for r in refs:
+        if r.variable.kind not in NUMERIC_KINDS:
+            raise ScenarioError(f"{where}: '{r.name}' is a {r.variable.type} variable; metrics and figures take "
+                                "numbers (Real, Integer and Boolean variables)", file=file, component=r.component,
+                                variable=r.variable.name)
+
+
 def _plot_line(text: str, label: str | None, interfaces: Mapping[str, FMUInterface], file: str,
                where: str) -> tuple[list[PlotItem], list[Ref]]:
-    """The lines of one plot entry (a name, a pattern or an expression of signals) and the signals they need."""
+    """The lines of one plot entry (a name, a pattern or an expression of signals) and the signals they need.
+
+    A pattern's String and Binary variables are left out; a name or an expression naming one is refused."""
     if is_expression(text):
         parsed = parse_expression(text, where=where, file=file)
         refs = [r for name in parsed.signals.values() for r in resolve_names(name, interfaces, file=file,
                                                                                where=where)]
+        _numeric(refs, file, where)
         return [(label or text, None, parsed)], refs
     found = resolve_pattern(text, interfaces, file, where)
+    numeric = [r for r in found if r.variable.kind in NUMERIC_KINDS]
+    if not numeric or not any(ch in text for ch in "*?["):
+        _numeric(found, file, where)
+    found = numeric
     if label and len(found) != 1:
         raise ScenarioError(f"{where}: label '{label}' given for '{text}', which is {len(found)} signals",
                             file=file, variable=text)
@@ -475,6 +521,7 @@ def _metric(m: MetricSpec, scenario: Scenario, interfaces: Mapping[str, FMUInter
                                 f"e.g. '{found[0].name}'", file=file, component=found[0].component,
                                 variable=split_name(name, interfaces, file, where)[1])
         refs += found
+    _numeric(refs, file, where)
     return parsed, refs
 
 
@@ -554,7 +601,12 @@ def _events(scenario: Scenario, interfaces: Mapping[str, FMUInterface], conns: l
             if not sim.start <= ev.time <= sim.stop:
                 raise ScenarioError(f"[[events]]: time {ev.time} is outside [{sim.start}, {sim.stop}]", file=file,
                                     component=r.component, variable=v.name)
-            events.append(ScheduledSet(ev.time, r, _convert_value(v, ev.value, file, r.component)))
+            value = _convert_value(v, ev.value, file, r.component)
+            itf = interfaces[r.component]
+            # the checks of a start value: the FMI type's range (no wrapped integer) and the declared bounds
+            check_start_value(v, value, declared_bounds(itf), fmi_version=itf.fmi_version, file=file,
+                              component=r.component)
+            events.append(ScheduledSet(ev.time, r, value))
     return events
 
 

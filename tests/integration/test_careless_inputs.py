@@ -1,0 +1,181 @@
+"""Careless and hostile inputs a second battery found ending in no message, a lost run or a wrapped value.
+
+Each is now one line naming the file, component and variable, exit status 2, before any FMU is loaded (or,
+for what only the run can find, a fault with the results on disk, exit status 1). The FMUs are the Modelica
+Reference-FMUs (Feedthrough: every FMI 3.0 type; Dahlquist), compiled from their BSD sources.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+from c_fmus import reference_fmus
+from helpers import error_lines, read_signals, run_cli
+
+from orchestration import cli
+
+pytestmark = pytest.mark.integration
+
+@pytest.fixture(scope="module")
+def fmus(request) -> dict[tuple[str, str], Path]:
+    return reference_fmus(Path(request.config.cache.mkdir("reference-fmus")), versions="123")
+
+
+def write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def feedthrough(tmp_path: Path, fmus, extra: str = "", start: str = "") -> Path:
+    """An FMI 3.0 Feedthrough ``f`` alone for 1 s at 0.1 s, with ``start`` values and ``extra`` tables."""
+    values = f"start_values = {{ {start} }}\n" if start else ""
+    fmu = fmus[("Feedthrough", "3")]
+    return write(tmp_path, f'[simulation]\nstop = 1.0\nstep = 0.1\n[components.f]\nfmu = "{fmu}"\n{values}{extra}')
+
+
+def refused(path: Path, tmp_path: Path, *args: str) -> str:
+    """The one error line of ``uuv-cosim run PATH ARGS``, which must exit 2 without writing results."""
+    done = run_cli(["run", str(path), "--out", str(tmp_path / "out"), *args])
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr
+    (line,) = error_lines(done.stderr)
+    assert not (tmp_path / "out" / "signals.csv").exists()
+    return line
+
+
+def test_an_internal_error_is_one_line_and_status_1(monkeypatch, capsys):
+    def broken(argv=None):
+        raise RuntimeError("something\nthe command did not expect")
+
+    monkeypatch.setattr(cli, "main", broken)
+    assert cli._main_status() == cli.EXIT_FAULT
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("error: internal error, RuntimeError: something the command did not expect")
+    assert "UUV_COSIM_TRACEBACK=1" in line
+
+
+def test_a_run_with_its_standard_output_closed_writes_its_results(tmp_path, fmus):
+    path = feedthrough(tmp_path, fmus)
+    done = subprocess.run([sys.executable, "-m", "orchestration.cli", "run", str(path), "--out", str(tmp_path / "o")],
+                          stdin=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=120,
+                          preexec_fn=lambda: os.close(1))
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr
+    assert json.loads((tmp_path / "o" / "manifest.json").read_text())["status"] == "ok"
+
+
+@pytest.mark.parametrize("table", ['[[metrics]]\nname = "a"\nexpr = "f.String_output"\nkind = "final"\n',
+                                   '[[plots]]\nfile = "a.png"\nsignals = ["f.String_output"]\n',
+                                   '[[plots]]\nfile = "a.png"\nsignals = ["2 * f.Binary_output"]\n'])
+def test_a_metric_or_figure_of_a_text_variable_is_refused_at_load(tmp_path, fmus, table):
+    line = refused(feedthrough(tmp_path, fmus, table), tmp_path)
+    assert "component 'f'" in line and "metrics and figures take numbers" in line
+
+
+def test_a_figure_of_a_pattern_leaves_its_text_variables_out(tmp_path, fmus):
+    path = feedthrough(tmp_path, fmus, '[[plots]]\nfile = "a.png"\nsignals = ["f.*_output"]\n')
+    done = run_cli(["run", str(path), "--out", str(tmp_path / "o")])
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "o" / "a.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize(("args", "said"), [
+    (["--step", "5e-324"], "is not a whole number of steps"),
+    (["--real-time", "1e-300"], "the real-time factor must be a number >= 1e-06"),
+])
+def test_absurd_time_options_are_refused(tmp_path, fmus, args, said):
+    done = run_cli(["run", str(feedthrough(tmp_path, fmus)), "--out", str(tmp_path / "o"), *args])
+    assert done.returncode == 2 and said in done.stderr and "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(("expr", "said"), [("-" * 100_000 + "f.Float64_continuous_output", "at most 10000"),
+                                            ("-" * 400 + "f.Float64_continuous_output", "nested too deeply")])
+def test_a_monstrous_metric_expression_is_refused_at_load(tmp_path, fmus, expr, said):
+    line = refused(feedthrough(tmp_path, fmus, f'[[metrics]]\nname = "a"\nexpr = "{expr}"\nkind = "final"\n'),
+                   tmp_path)
+    assert "metric 'a'" in line and said in line
+
+
+@pytest.mark.parametrize(("variable", "value", "said"), [
+    ("Int32_input", 3_000_000_000, "outside the range of the Int32 variable"),
+    ("UInt8_input", -1, "outside the range of the UInt8 variable"),
+    ("Enumeration_input", 7, "outside the range the FMU declares for it: [1, 2]"),
+    ("Float32_continuous_input", 1e300, "outside the range"),
+])
+def test_an_event_value_the_variable_cannot_hold_is_refused_at_load(tmp_path, fmus, variable, value, said):
+    event = f'[[events]]\ntime = 0.5\nvariable = "f.{variable}"\nvalue = {value!r}\n'
+    line = refused(feedthrough(tmp_path, fmus, event), tmp_path)
+    assert f"component 'f', variable '{variable}'" in line and said in line
+
+
+@pytest.mark.parametrize(("start", "said"), [("Enumeration_input = 99", "[1, 2]"),
+                                             ("Float32_continuous_input = 1e300", "3.4028234663852886e+38")])
+def test_a_start_value_beyond_an_enumeration_or_float32_is_refused_at_load(tmp_path, fmus, start, said):
+    line = refused(feedthrough(tmp_path, fmus, start=start), tmp_path)
+    assert "component 'f'" in line and said in line
+
+
+def test_a_float32_start_value_at_its_largest_runs(tmp_path, fmus):
+    path = feedthrough(tmp_path, fmus, start="Float32_continuous_input = 3.4028234663852886e38")
+    done = run_cli(["run", str(path), "--out", str(tmp_path / "o"), "--no-plots"])
+    assert done.returncode == 0, done.stderr
+
+
+def without_binaries(fmu: Path, out: Path) -> Path:
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w") as dst:
+        for item in src.infolist():
+            if not item.filename.startswith("binaries/"):
+                dst.writestr(item, src.read(item))
+    return out
+
+
+def test_an_fmu_without_a_binary_for_this_machine_is_refused_at_load(tmp_path, fmus):
+    bare = without_binaries(fmus[("Dahlquist", "2")], tmp_path / "Bare.fmu")
+    path = write(tmp_path, f'[simulation]\nstop = 1.0\nstep = 0.1\n[components.d]\nfmu = "{bare}"\n')
+    line = refused(path, tmp_path)
+    assert "component 'd', variable 'fmu': the FMU cannot run on this machine: no binary for this platform" in line
+
+
+@pytest.mark.parametrize("name", ["a/b", "../evil", "x" * 300])
+def test_an_isolated_component_may_have_any_name_a_scenario_allows(tmp_path, fmus, name):
+    path = write(tmp_path, f'[simulation]\nstop = 1.0\nstep = 0.1\n[components."{name}"]\n'
+                           f'fmu = "{fmus[("Dahlquist", "2")]}"\n')
+    inproc = run_cli(["run", str(path), "--out", str(tmp_path / "i"), "--no-plots"])
+    isolated = run_cli(["run", str(path), "--out", str(tmp_path / "p"), "--no-plots", "--isolate", "all"])
+    assert inproc.returncode == isolated.returncode == 0, isolated.stderr
+    assert read_signals(tmp_path / "p" / "signals.csv").keys() == read_signals(tmp_path / "i" / "signals.csv").keys()
+    assert (tmp_path / "p" / "signals.csv").read_bytes() == (tmp_path / "i" / "signals.csv").read_bytes()
+
+
+def test_a_figure_name_too_long_for_the_file_system_is_refused_at_load(tmp_path, fmus):
+    plot = f'[[plots]]\nfile = "{"a" * 300}.png"\nsignals = ["f.Float64_continuous_output"]\n'
+    line = refused(feedthrough(tmp_path, fmus, plot), tmp_path)
+    assert "has a part of 304 bytes; file systems take at most 255" in line
+
+
+def test_a_report_that_cannot_be_written_is_one_line_and_the_rest_is_kept(tmp_path, s1_file):
+    """A file size limit (what a full disk does to the last, largest file: report.html, over 1 MB for S1)."""
+    def limited() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write beyond the limit fails with EFBIG instead
+        resource.setrlimit(resource.RLIMIT_FSIZE, (800_000, 800_000))
+
+    out = tmp_path / "o"
+    done = subprocess.run([sys.executable, "-m", "orchestration.cli", "run", str(s1_file), "--stop", "2", "--out",
+                           str(out)], capture_output=True, text=True, timeout=300, preexec_fn=limited)
+    assert done.returncode == 1, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert line == f"error: {out / 'report.html'}: cannot write the report: File too large"
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "ok" and manifest["report_error"] == line.removeprefix("error: ")
+    assert "report.html" not in manifest["files"] and not (out / "report.html").exists()
+    assert {"signals.csv", "metrics.json", "figure3.png"} <= {p.name for p in out.iterdir()}
+    assert read_signals(out / "signals.csv")["time"][-1] == 2.0
