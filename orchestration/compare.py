@@ -6,6 +6,14 @@ file's by default) into ``DIR/<variant>/`` (CSV, manifest, metrics, plots) and w
 each run, one overlay figure per metric expression (the expression against time, one line per
 variant, the metric's window shaded) and links to each variant's own plots; and ``DIR/report.html``,
 the interactive report with every variant overlaid (:mod:`orchestration.report`).
+
+``SCENARIO`` is what ``run`` accepts (:func:`~orchestration.scenario.load_any`): a TOML file, or an
+SSP (``.ssp``, ``.ssd``, a folder) or OSP system structure, which have no variants (their one run is
+``base``). The output folder is checked, created and locked before any FMU is loaded, as a run's
+(:func:`orchestration.outdir.claim`): a folder that holds files is refused unless ``overwrite``, which
+removes only what an earlier comparison or run wrote there. ``DIR/manifest.json`` lists every file the
+comparison writes (each variant's as ``<variant>/<file>``), written before the first variant runs and
+updated after each, so that ``overwrite`` clears a whole earlier study, even one stopped half-way.
 """
 
 from __future__ import annotations
@@ -17,11 +25,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import outdir
 from .execution import RunResult, run
 from .observers import write_json
 from .plots import overlay_metric_figures
 from .report import write_report
-from .scenario import MetricSpec, load_scenario
+from .scenario import MetricSpec, Scenario, load_any
 
 __all__ = ["Comparison", "compare_variants", "format_report"]
 
@@ -57,34 +66,84 @@ def compare_variants(
     stop: float | None = None,
     set_values: dict[str, Any] | None = None,
     progress: bool | None = False,
+    overwrite: bool = False,
 ) -> Comparison:
     """Run the variants of ``scenario`` and write the comparison report.
 
     Parameters
     ----------
     scenario : path
-        Scenario TOML file.
+        Scenario TOML file, or an SSP / OSP system structure (:func:`~orchestration.scenario.load_any`).
     variants : sequence of str, optional
         Variant names (None in the list stands for the scenario without variant); default every
         variant of the file, or the bare scenario when it has none.
     out_dir : path, optional
-        Output folder (default ``results/compare/<scenario stem>``).
+        Output folder (default ``results/compare/<scenario stem>``, which holds only the latest comparison).
     step, stop, set_values
         Overrides applied to every variant (see :func:`orchestration.load_scenario`).
+    overwrite : bool
+        Replace an earlier comparison's (or run's) files in ``out_dir`` instead of refusing the folder
+        (only what the project wrote there is removed).
+
+    Raises
+    ------
+    ScenarioError
+        The scenario or a variant does not load; the output folder cannot be used
+        (:class:`~orchestration.outdir.OutputFolderError`), checked before any FMU is loaded.
     """
     path = Path(scenario).resolve()
-    base = load_scenario(path)
+    base = load_any(path)
     names: list[str | None] = list(variants) if variants is not None else (list(base.variants) or [None])
     for v in names:
         if v is not None and v not in base.variants:
-            load_scenario(path, v)  # raises the ScenarioError with suggestions
-    out = Path(out_dir) if out_dir is not None else Path("results") / "compare" / path.stem
-    out.mkdir(parents=True, exist_ok=True)
+            load_any(path, v)  # raises the ScenarioError with suggestions
+    scenarios = {_label(v): load_any(path, v, set_values=set_values, step=step, stop=stop) for v in names}
+    if out_dir is None:
+        out_dir, overwrite = Path("results") / "compare" / path.stem, True
+    with outdir.claim(out_dir, overwrite=overwrite) as folder:
+        _remove_emptied_folders(folder)
+        return _compare_into(folder, path, scenarios, progress)
+
+
+def _remove_emptied_folders(folder: outdir.OutputFolder) -> None:
+    """Remove the sub-folders (an earlier comparison's ``<variant>/``) that ``overwrite`` left empty."""
+    emptied = {p.parent for p in folder.removed if p.parent != folder.path}
+    for sub in sorted(emptied, key=lambda p: len(p.parts), reverse=True):
+        for d in (sub, *sub.parents):
+            if d == folder.path or not d.is_relative_to(folder.path):
+                break
+            try:
+                d.rmdir()  # only an empty folder
+            except OSError:
+                break
+
+
+def _planned_files(label: str, sc: Scenario) -> list[str]:
+    """The files a variant's run may write in ``<label>/`` (listed before it runs)."""
+    return [f"{label}/{n}" for n in (*outdir.RUN_FILES, "signals.parquet", *(p.file for p in sc.plots))]
+
+
+def _compare_into(folder: outdir.OutputFolder, path: Path, scenarios: dict[str, Scenario],
+                  progress: bool | None) -> Comparison:
+    """Run each scenario (label -> scenario) into ``folder/<label>/`` and write the reports there."""
+    out = folder.path
     comparison = Comparison(scenario=path, out_dir=out)
-    for v in names:
-        sc = load_scenario(path, v, set_values=set_values, step=step, stop=stop)
+    metrics = next(iter(scenarios.values())).metrics if scenarios else []
+    files = ["manifest.json", "comparison.json", "report.md", "report.html",
+             *(f"overlay_{m.name}.png" for m in metrics)]
+    manifest: dict[str, Any] = {"kind": "comparison", "scenario": str(path), "variants": list(scenarios),
+                                "status": "running", "files": files}
+    for label, sc in scenarios.items():
+        folder.file(label, what="variant")  # stays in the output folder
+        files += [f for f in _planned_files(label, sc) if f not in files]
+    write_json(out / "manifest.json", manifest)
+    for label, sc in scenarios.items():
         comparison.metrics = comparison.metrics or list(sc.metrics)
-        comparison.results[_label(v)] = run(sc, out_dir=out / _label(v), progress=progress)
+        result = run(sc, out_dir=out / label, progress=progress)
+        comparison.results[label] = result
+        listed = result.manifest.get("files", []) if isinstance(result.manifest, dict) else []
+        files += [f"{label}/{n}" for n in listed if isinstance(n, str) and f"{label}/{n}" not in files]
+        write_json(out / "manifest.json", manifest)
     comparison.figures = overlay_metric_figures(comparison.out_dir, comparison.results, comparison.metrics)
     summary = {label: {"status": r.status, "wall_time": r.wall_time, "metrics": r.metrics,
                        "fault": str(r.fault) if r.fault else None} for label, r in comparison.results.items()}
@@ -92,6 +151,9 @@ def compare_variants(
     comparison.report = out / "report.md"
     comparison.report.write_text(format_report(comparison))
     comparison.html = write_report(comparison.results, out / "report.html", title=f"Comparison: {path.name}")
+    manifest["status"] = "ok" if comparison.ok else "failed"
+    manifest["files"] = [f for f in files if (out / f).is_file()]
+    write_json(out / "manifest.json", manifest)
     return comparison
 
 

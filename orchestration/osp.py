@@ -19,6 +19,10 @@ A component stepping every ``m`` base steps gets ``stepSize = m h``. Start value
 variant, overrides and the seed) become initial values. FMU sources are written relative to the
 XML file, or the FMUs are copied beside it (``copy_fmus=True``) to make a self-contained folder,
 under the names they have in the ``.ssp`` of the same system (:func:`orchestration.ssp.fmu_file_names`).
+
+:func:`check_osp_destination` checks, writing nothing, that the XML file and the FMU copies can be
+written; an existing one is refused unless ``overwrite`` (an FMU copy that is the FMU itself, the
+folder being the FMUs' own, is neither refused nor copied).
 """
 
 from __future__ import annotations
@@ -31,12 +35,13 @@ from xml.etree import ElementTree as ET
 from .errors import ScenarioError
 from .interface import KIND_TYPE, value_text
 from .scenario import Scenario
-from .ssp import fmu_file_names
+from .ssp import check_output_file, fmu_file_names
 from .system import System, build_system
 
-__all__ = ["OSP_NS", "export_osp", "osp_text"]
+__all__ = ["OSP_NS", "XML_NAME", "check_osp_destination", "export_osp", "osp_text"]
 
 OSP_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
+XML_NAME = "OspSystemStructure.xml"
 
 
 def _num(x: float) -> str:
@@ -84,7 +89,44 @@ def osp_text(system: System, sources: dict[str, str]) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def export_osp(scenario: Scenario | System, dest: str | Path, *, copy_fmus: bool = False) -> Path:
+def _xml_path(dest: str | Path) -> Path:
+    dest = Path(dest)
+    return dest if dest.suffix.lower() == ".xml" else dest / XML_NAME
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_osp_destination(dest: str | Path, scenario: Scenario | System | None = None, *, copy_fmus: bool = False,
+                          overwrite: bool = False, option: str = "--osp") -> Path:
+    """Check, writing nothing, that ``export_osp(scenario, dest, copy_fmus=...)`` can write its files: the
+    XML file's absolute path.
+
+    ``dest`` is a folder (the file is ``dest/OspSystemStructure.xml``) or an ``.xml`` file path; with
+    ``copy_fmus``, the FMU copies of ``scenario`` beside it are checked too. Refused
+    (:class:`~orchestration.errors.ScenarioError`, naming the file): a folder that is a file, a file that
+    is a folder, a place that cannot be written, an existing file unless ``overwrite``.
+    """
+    folder = Path(dest).expanduser().absolute()
+    if Path(dest).suffix.lower() != ".xml" and (folder.exists() or folder.is_symlink()) and not folder.is_dir():
+        raise ScenarioError(f"{option} is an existing file; expected a folder (or an .xml file path)",
+                            file=str(folder))
+    xml = check_output_file(_xml_path(folder), overwrite=overwrite, what="OSP system structure", option=option)
+    if copy_fmus and scenario is not None:
+        fmus = scenario.fmus if isinstance(scenario, System) else {n: c.fmu for n, c in scenario.components.items()}
+        for n, name in fmu_file_names(scenario).items():
+            copy = xml.parent / name
+            if not _same_file(fmus[n], copy):
+                check_output_file(copy, overwrite=overwrite, what=f"FMU copy of component '{n}'", option=option)
+    return xml
+
+
+def export_osp(scenario: Scenario | System, dest: str | Path, *, copy_fmus: bool = False,
+               overwrite: bool = True) -> Path:
     """Write ``OspSystemStructure.xml`` for a scenario (variant and overrides applied).
 
     Parameters
@@ -94,22 +136,37 @@ def export_osp(scenario: Scenario | System, dest: str | Path, *, copy_fmus: bool
         A folder (the file is ``dest/OspSystemStructure.xml``) or an ``.xml`` file path.
     copy_fmus : bool
         Copy the FMUs beside the XML file (sources are then bare file names).
+    overwrite : bool
+        Replace existing files (else they are refused, before the FMUs are read).
 
     Returns
     -------
     pathlib.Path
         The XML file.
+
+    Raises
+    ------
+    ScenarioError
+        A file cannot be written (:func:`check_osp_destination`), the scenario does not resolve, or a
+        start value or connection cannot be written to OSP.
     """
+    check_osp_destination(dest, scenario, copy_fmus=copy_fmus, overwrite=overwrite, option="OSP destination")
     system = scenario if isinstance(scenario, System) else build_system(scenario, emit_warnings=False)
-    dest = Path(dest)
-    xml = dest if dest.suffix.lower() == ".xml" else dest / "OspSystemStructure.xml"
-    xml.parent.mkdir(parents=True, exist_ok=True)
+    xml = _xml_path(dest)
     if copy_fmus:
         sources = fmu_file_names(system)  # the names of the same FMUs in the .ssp's resources/
-        for name, fmu in {name: system.fmus[n] for n, name in sources.items()}.items():  # each file once
-            shutil.copy2(fmu, xml.parent / name)
     else:
-        sources = {n: Path(os.path.relpath(path.resolve(), xml.parent.resolve())).as_posix()
+        sources = {n: Path(os.path.relpath(path.resolve(), xml.parent.absolute().resolve())).as_posix()
                    for n, path in system.fmus.items()}
-    xml.write_text(osp_text(system, sources))
+    text = osp_text(system, sources)  # refused before anything is written (a connection with a factor)
+    try:
+        xml.parent.mkdir(parents=True, exist_ok=True)
+        if copy_fmus:
+            for name, fmu in {name: system.fmus[n] for n, name in sources.items()}.items():  # each file once
+                if not _same_file(fmu, xml.parent / name):
+                    shutil.copy2(fmu, xml.parent / name)
+        xml.write_text(text)
+    except OSError as exc:
+        raise ScenarioError(f"OSP system structure cannot be written: {exc.strerror or exc}",
+                            file=str(xml)) from exc
     return xml

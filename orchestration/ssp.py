@@ -34,6 +34,8 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import os
+import tempfile
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -46,8 +48,8 @@ from .interface import Variable, read_model_description, read_units, value_text
 from .scenario import Scenario, scenario_table
 from .system import Instance, System, build_system
 
-__all__ = ["FMU_MIME", "NS", "OSP_ANNOTATION", "SSD_NAME", "UUV_ANNOTATION", "ExportedSSP", "export_ssp",
-           "fmu_file_names", "scenario_annotation", "ssd_text"]
+__all__ = ["FMU_MIME", "NS", "OSP_ANNOTATION", "SSD_NAME", "UUV_ANNOTATION", "ExportedSSP", "check_output_file",
+           "check_ssp_destination", "export_ssp", "fmu_file_names", "scenario_annotation", "ssd_text"]
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -209,16 +211,18 @@ def scenario_annotation(sc: Scenario, system: System | None = None) -> dict[str,
     return {"format": ANNOTATION_FORMAT, **table, "components": comps}
 
 
-def fmu_file_names(system: System) -> dict[str, str]:
+def fmu_file_names(system: System | Scenario) -> dict[str, str]:
     """Component -> file name of its FMU in an export: one name per distinct FMU file (resolved path),
     the file's own name unless an earlier distinct file took it, then ``<stem>_2.fmu``, ``<stem>_3.fmu``, ...
 
     The names of the ``.ssp``'s ``resources/`` and of the copies beside ``OspSystemStructure.xml``
     (:func:`orchestration.osp.export_osp`), so that the two exports of one system name the FMUs alike.
+    A scenario gives the names of its system (known before any FMU is loaded).
     """
+    fmus = system.fmus if isinstance(system, System) else {n: c.fmu for n, c in system.components.items()}
     by_file: dict[Path, str] = {}
     out: dict[str, str] = {}
-    for n, path in system.fmus.items():
+    for n, path in fmus.items():
         fmu = path.resolve()
         if fmu not in by_file:
             used = set(by_file.values())
@@ -372,8 +376,50 @@ def _xml(el: ET.Element) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(el, encoding="unicode") + "\n"
 
 
+def _existing_ancestor(path: Path) -> Path:
+    """The nearest existing ancestor of ``path`` (itself excluded)."""
+    return next(p for p in path.parents if p.exists() or p.is_symlink())
+
+
+def check_output_file(path: str | Path, *, overwrite: bool = False, what: str = "output file",
+                      option: str = "--out") -> Path:
+    """Check, writing nothing, that the file ``path`` can be written: the absolute path.
+
+    Refused (:class:`~orchestration.errors.ScenarioError`, naming the file): ``path`` is a folder; a
+    parent is a file; the folder it goes in cannot be created or written (tried with a temporary file,
+    removed at once); the file exists and not ``overwrite``.
+    """
+    p = Path(path).expanduser().absolute()
+    if p.is_dir():
+        raise ScenarioError(f"{what} is an existing folder; expected a file path ({option})", file=str(p))
+    ancestor = _existing_ancestor(p)
+    if not ancestor.is_dir():
+        raise ScenarioError(f"{what} cannot be created: {ancestor} is a file, not a folder ({option})",
+                            file=str(p))
+    if (p.exists() or p.is_symlink()) and not overwrite:
+        raise ScenarioError(f"{what} already exists; pass --overwrite to replace it, or choose another {option}",
+                            file=str(p))
+    try:
+        fd, probe = tempfile.mkstemp(dir=ancestor, prefix=".uuv-cosim-probe-")
+    except OSError as exc:
+        raise ScenarioError(f"{what} cannot be written in {ancestor}: {exc.strerror or exc} ({option})",
+                            file=str(p)) from exc
+    os.close(fd)
+    os.unlink(probe)
+    return p
+
+
+def check_ssp_destination(dest: str | Path, *, overwrite: bool = False) -> Path:
+    """Check, writing nothing, that the SSP archive ``dest`` can be written (:func:`check_output_file`; it
+    must end in ``.ssp``): the absolute path."""
+    dest = Path(dest)
+    if dest.suffix.lower() != ".ssp":
+        raise ScenarioError(f"the SSP archive must end in .ssp, got '{dest.name}'", file=str(dest))
+    return check_output_file(dest, overwrite=overwrite, what="SSP archive")
+
+
 def export_ssp(scenario: Scenario | System, dest: str | Path, *, parameter_set: str = "default",
-               parameter_files: bool = False) -> ExportedSSP:
+               parameter_files: bool = False, overwrite: bool = True) -> ExportedSSP:
     """Write a scenario (variant and overrides applied) as an SSP 1.0 archive.
 
     Parameters
@@ -386,6 +432,8 @@ def export_ssp(scenario: Scenario | System, dest: str | Path, *, parameter_set: 
         Name of the parameter sets (what ``ecos`` must be told to apply).
     parameter_files : bool
         Parameter values in ``resources/<component>.ssv`` files instead of inline.
+    overwrite : bool
+        Replace an existing ``dest`` (else it is refused, before the FMUs are read).
 
     Returns
     -------
@@ -394,17 +442,17 @@ def export_ssp(scenario: Scenario | System, dest: str | Path, *, parameter_set: 
     Raises
     ------
     ScenarioError
-        The scenario does not resolve, or a start value has a type SSP cannot carry.
+        ``dest`` cannot be written (:func:`check_ssp_destination`), the scenario does not resolve, or a
+        start value has a type SSP cannot carry.
     """
+    check_ssp_destination(dest, overwrite=overwrite)
     system = scenario if isinstance(scenario, System) else build_system(scenario, emit_warnings=False)
     dest = Path(dest)
-    if dest.suffix.lower() != ".ssp":
-        raise ScenarioError(f"the SSP archive must end in .ssp, got '{dest.name}'", file=str(dest))
     sources = _archive_names(system)
     ssd, ssv = ssd_text(system, parameter_set=parameter_set, parameter_files=parameter_files, fmu_sources=sources)
-    dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = dest.with_suffix(".ssp.part")
     try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
         with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as z:
             z.writestr(SSD_NAME, ssd)
             for path, text in ssv.items():
@@ -412,6 +460,8 @@ def export_ssp(scenario: Scenario | System, dest: str | Path, *, parameter_set: 
             for arc in sorted(set(sources.values())):
                 z.write(system.fmu(next(n for n, a in sources.items() if a == arc)), arc)
         tmp.replace(dest)
+    except OSError as exc:
+        raise ScenarioError(f"SSP archive cannot be written: {exc.strerror or exc}", file=str(dest)) from exc
     finally:
         tmp.unlink(missing_ok=True)
     return ExportedSSP(dest.resolve(), ssd, sources, parameter_set, system.h)
