@@ -16,7 +16,7 @@ to collect::
     step = 0.01
 
     [[parameters]]
-    name = "plant.m"                   # "comp.variable", or "simulation.step"
+    name = "plant.m"                   # "comp.variable", or simulation.step | stop | start | algorithm
     kind = "uniform"                   # grid | list | uniform | normal
     low = 0.9                          # uniform: [low, high]; normal: mean, std; grid: low, high, num; list: values
     high = 1.35
@@ -28,6 +28,11 @@ to collect::
     std = 0.1
     targets = ["plant.Jxx", "plant.Jyy", "plant.Jzz"]
     nominal = [0.038, 0.046, 0.098]    # target value = sample * nominal
+
+Every value is checked at load: lists are TOML arrays (``variants = "baseline"`` is refused, not split
+into characters), ``seed`` an integer >= 0, ``samples`` and ``num`` integers >= 1, a design of at most
+:data:`MAX_RUNS` runs, a ``name`` usable as a folder name; a ``simulation.*`` target other than
+:data:`SIM_TARGETS` is refused (``simulation.seed`` receives each run's seed through ``run_seed_to``).
 
 Grid and list parameters form a Cartesian product; the random parameters (uniform, normal) are
 drawn ``samples`` times with ``scipy.stats.qmc`` (Latin hypercube, scrambled Sobol) or a seeded
@@ -44,6 +49,7 @@ import hashlib
 import itertools
 import json
 import math
+import signal
 import sys
 import time
 import tomllib
@@ -75,14 +81,41 @@ METHODS = ("random", "lhs", "sobol")
 _SWEEP_KEYS = ("name", "scenario", "variants", "variant", "method", "samples", "seed", "run_seed_to",
                "metrics", "stop", "step", "algorithm", "description", "run_timeout")
 _PARAM_KEYS = ("name", "kind", "low", "high", "num", "values", "mean", "std", "targets", "nominal")
+SIM_TARGETS = ("simulation.start", "simulation.stop", "simulation.step", "simulation.algorithm")
+"""The experiment settings a parameter may vary (any other ``simulation.*`` target is refused at load)."""
+MAX_RUNS = 1_000_000
+"""The largest design a sweep file may describe (variants x grid points x samples): larger ones are refused at
+load, before the design is expanded (``num = 100000000`` would hang for minutes, then exhaust the memory)."""
+
+
+def _is_number(value: Any) -> bool:
+    """A finite real number (a bool is not one)."""
+    return not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+
+
+def _is_count(value: Any) -> bool:
+    """An integer >= 1 (a bool or a float such as 2.0 is not one)."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+
+
+def _str_list(value: Any, what: str, file: str, variable: str, *, example: str) -> list[str]:
+    """``value`` as a list of non-empty strings; a single string (split into characters before) is refused."""
+    if isinstance(value, str):
+        raise _fail(f"{what} must be a list of strings, got the string {value!r} (write {variable} = "
+                    f"[{json.dumps(value)}])", file, variable)
+    if not isinstance(value, list) or not all(isinstance(v, str) and v.strip() for v in value):
+        raise _fail(f"{what} must be a list of non-empty strings (e.g. {variable} = {example}), got {value!r}",
+                    file, variable)
+    return list(value)
 
 
 @dataclass(frozen=True)
 class ParameterSpec:
     """One varied parameter: its distribution or values, and where its value goes.
 
-    ``targets`` are ``comp.variable`` names (or ``simulation.step``); with ``nominal`` each target
-    receives ``value * nominal[i]``, otherwise ``value`` itself.
+    ``targets`` are ``comp.variable`` names (or one of :data:`SIM_TARGETS`: ``simulation.step``,
+    ``simulation.stop``, ``simulation.start``, ``simulation.algorithm``); with ``nominal`` each
+    target receives ``value * nominal[i]``, otherwise ``value`` itself.
     """
 
     name: str
@@ -200,12 +233,27 @@ def _parse_parameter(i: int, t: Mapping[str, Any], file: str) -> ParameterSpec:
             raise _fail(f"{where} '{name}': kind '{kind}' needs '{key}'", file, key)
     for key in ("low", "high", "mean", "std"):
         v = t.get(key)
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)):
+        if v is not None and not _is_number(v):
             raise _fail(f"{where} '{name}': '{key}' must be a finite number, got {v!r}", file, key)
+    values = t.get("values", [])
+    if not isinstance(values, list):
+        raise _fail(f"{where} '{name}': 'values' must be a list (e.g. values = [1.0, 2.0]), got {values!r}", file,
+                    "values")
+    targets = _str_list(t["targets"], f"{where} '{name}': 'targets'", file, "targets",
+                        example='["plant.Jxx", "plant.Jyy"]') if "targets" in t else []
+    nominal = t.get("nominal", [])
+    if not isinstance(nominal, list) or not all(_is_number(v) for v in nominal):
+        raise _fail(f"{where} '{name}': 'nominal' must be a list of finite numbers, one per target, got {nominal!r}",
+                    file, "nominal")
+    if "num" in t and not _is_count(t["num"]):
+        raise _fail(f"{where} '{name}': 'num' must be an integer >= 1, got {t['num']!r}", file, "num")
+    if "num" in t and t["num"] > MAX_RUNS:
+        raise _fail(f"{where} '{name}': 'num' = {t['num']} exceeds the largest design of {MAX_RUNS} runs", file,
+                    "num")
     spec = ParameterSpec(
         name=name, kind=kind, low=t.get("low"), high=t.get("high"), num=t.get("num"),
-        values=tuple(t.get("values", ())), mean=t.get("mean"), std=t.get("std"),
-        targets=tuple(t.get("targets", ())), nominal=tuple(float(v) for v in t.get("nominal", ())),
+        values=tuple(values), mean=t.get("mean"), std=t.get("std"),
+        targets=tuple(targets), nominal=tuple(float(v) for v in nominal),
     )
     if kind in ("grid", "uniform") and not (spec.low is not None and spec.high is not None
                                             and spec.high >= spec.low):
@@ -219,10 +267,41 @@ def _parse_parameter(i: int, t: Mapping[str, Any], file: str) -> ParameterSpec:
     if spec.nominal and len(spec.nominal) != len(spec.targets or (name,)):
         raise _fail(f"{where} '{name}': 'nominal' needs one value per target", file, "nominal")
     for target in spec.targets or (name,):
-        if "." not in target:
-            raise _fail(f"{where} '{name}': target '{target}' must be 'component.variable' or 'simulation.step'",
-                        file, target)
+        if target.startswith("simulation."):
+            _check_sim_target(spec, target, where, file)
+        elif "." not in target:
+            raise _fail(f"{where} '{name}': target '{target}' must be 'component.variable' or one of "
+                        f"{', '.join(SIM_TARGETS)}", file, target, suggest(target, SIM_TARGETS))
     return spec
+
+
+def _check_sim_target(spec: ParameterSpec, target: str, where: str, file: str) -> None:
+    """A ``simulation.*`` target: one of :data:`SIM_TARGETS`, with values of its type.
+
+    ``simulation.seed`` is refused (each run's seed goes there through ``run_seed_to``). Enumerated
+    values are checked here; sampled ones, run by run, before any worker starts (:func:`check_runs`).
+    """
+    name = spec.name
+    if target == "simulation.seed":
+        raise _fail(f"{where} '{name}': 'simulation.seed' receives each run's own seed (run_seed_to), it cannot be "
+                    f"a parameter; a parameter may vary {', '.join(SIM_TARGETS)}", file, target)
+    if target not in SIM_TARGETS:
+        raise _fail(f"{where} '{name}': target '{target}' is not an experiment setting a sweep can vary (expected "
+                    f"one of {', '.join(SIM_TARGETS)})", file, target, suggest(target, SIM_TARGETS))
+    if target == "simulation.algorithm":
+        from .scenario import normalize_algorithm
+
+        if spec.kind != "list" or spec.nominal:
+            raise _fail(f"{where} '{name}': 'simulation.algorithm' takes kind = \"list\" of algorithm names "
+                        "(no 'nominal')", file, target)
+        for value in spec.values:
+            normalize_algorithm(value, file)
+        return
+    if spec.kind == "list":
+        for value in spec.values:
+            if not _is_number(value):
+                raise _fail(f"{where} '{name}': {target} values must be finite numbers (s), got {value!r}", file,
+                            target)
 
 
 def parse_sweep(data: Mapping[str, Any], path: Path | None = None) -> SweepSpec:
@@ -235,21 +314,65 @@ def parse_sweep(data: Mapping[str, Any], path: Path | None = None) -> SweepSpec:
     _check_keys(sw, _SWEEP_KEYS, "[sweep]", file)
     if "scenario" not in sw:
         raise _fail("[sweep]: 'scenario' (the base scenario file) is required", file, "scenario")
+    if not isinstance(sw["scenario"], str) or not sw["scenario"].strip():
+        raise _fail(f"[sweep]: 'scenario' must be the path of a scenario file, got {sw['scenario']!r}", file,
+                    "scenario")
     base = path.parent if path else Path.cwd()
     scenario = (base / sw["scenario"]).resolve()
     if not scenario.is_file():
         raise _fail(f"[sweep]: scenario file not found: {scenario}", file, "scenario")
     if "variants" in sw and "variant" in sw:
         raise _fail("[sweep]: give 'variants' (a list) or 'variant', not both", file, "variants")
-    variants: list[str | None] = list(sw.get("variants", [sw["variant"]] if "variant" in sw else [None]))
+    variants: list[str | None] = [None]
+    if "variants" in sw:
+        variants = list(_str_list(sw["variants"], "[sweep]: 'variants'", file, "variants",
+                                  example='["eso_mpc", "baseline"]'))
+        if not variants:
+            raise _fail("[sweep]: 'variants' must name at least one variant (or leave it out: the base scenario)",
+                        file, "variants")
+        if len(set(variants)) != len(variants):
+            raise _fail(f"[sweep]: 'variants' names a variant twice: {variants}", file, "variants")
+    elif "variant" in sw:
+        if not isinstance(sw["variant"], str) or not sw["variant"].strip():
+            raise _fail(f"[sweep]: 'variant' must be the name of a variant, got {sw['variant']!r}", file, "variant")
+        variants = [sw["variant"]]
+    name = sw.get("name", path.stem if path else "sweep")
+    if not isinstance(name, str) or not name.strip() or any(c in name for c in '/\\\0') or name in (".", ".."):
+        raise _fail(f"[sweep]: 'name' must be a plain name (no '/', '\\'), it names the output folder "
+                    f"results/sweeps/NAME; got {name!r}", file, "name")
+    if len(name.encode()) > 100:
+        raise _fail(f"[sweep]: 'name' must be at most 100 bytes long, got {len(name.encode())}", file, "name")
     method = sw.get("method", "lhs")
     if method not in METHODS:
         raise _fail(f"[sweep]: method must be one of {', '.join(METHODS)}, got {method!r}", file, "method",
                     suggest(str(method), METHODS))
     samples = sw.get("samples", 1)
-    if not (isinstance(samples, int) and samples >= 1):
+    if not _is_count(samples):
         raise _fail(f"[sweep]: 'samples' must be an integer >= 1, got {samples!r}", file, "samples")
-    params = [_parse_parameter(i + 1, t, file) for i, t in enumerate(data.get("parameters", []))]
+    seed = sw.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise _fail(f"[sweep]: 'seed' must be an integer >= 0, got {seed!r}", file, "seed")
+    run_seed_to = _str_list(sw.get("run_seed_to", ["simulation.seed"]), "[sweep]: 'run_seed_to'", file,
+                            "run_seed_to", example='["simulation.seed"]')
+    for target in run_seed_to:
+        if target != "simulation.seed" and ("." not in target or target.startswith("simulation.")):
+            raise _fail(f"[sweep]: 'run_seed_to' entry '{target}' must be 'simulation.seed' or "
+                        "'component.variable'", file, target, suggest(target, ["simulation.seed"]))
+    metrics = _str_list(sw["metrics"], "[sweep]: 'metrics'", file, "metrics",
+                        example='["rms_position_error"]') if "metrics" in sw else None
+    algorithm = sw.get("algorithm")
+    if algorithm is not None:
+        from .scenario import normalize_algorithm
+
+        normalize_algorithm(algorithm, file)
+    for key in ("description",):
+        if key in sw and not isinstance(sw[key], str):
+            raise _fail(f"[sweep]: '{key}' must be a string, got {sw[key]!r}", file, key)
+    tables = data.get("parameters", [])
+    if not isinstance(tables, list):
+        raise _fail("[sweep]: parameters must be given as [[parameters]] tables (an array of tables)", file,
+                    "parameters")
+    params = [_parse_parameter(i + 1, t, file) for i, t in enumerate(tables)]
     names = [p.name for p in params]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
@@ -262,14 +385,25 @@ def parse_sweep(data: Mapping[str, Any], path: Path | None = None) -> SweepSpec:
         value = sw.get(key)
         if value is not None and not is_positive_number(value):
             raise _fail(f"[sweep]: '{key}' must be a finite number > 0, got {value!r}", file, key)
+    size = design_size(params, len(variants), samples)
+    if size > MAX_RUNS:
+        raise _fail(f"the design has {size:.4g} runs ({len(variants)} variant(s) x "
+                    + " x ".join([str(len(p.values) if p.kind == "list" else p.num) for p in params if not p.is_random]
+                                 + ([f"{samples} samples"] if any(p.is_random for p in params) else []))
+                    + f"); a sweep may have at most {MAX_RUNS} runs", file,
+                    "samples" if any(p.is_random for p in params) and samples > MAX_RUNS else "parameters")
     return SweepSpec(
-        path=path, name=sw.get("name", path.stem if path else "sweep"), scenario=scenario, variants=variants,
-        parameters=params, method=method, samples=samples, seed=int(sw.get("seed", 0)),
-        run_seed_to=list(sw.get("run_seed_to", ["simulation.seed"])),
-        metrics=list(sw["metrics"]) if "metrics" in sw else None,
-        stop=sw.get("stop"), step=sw.get("step"), algorithm=sw.get("algorithm"),
+        path=path, name=name, scenario=scenario, variants=variants,
+        parameters=params, method=method, samples=samples, seed=seed, run_seed_to=run_seed_to, metrics=metrics,
+        stop=sw.get("stop"), step=sw.get("step"), algorithm=algorithm,
         run_timeout=float(run_timeout) if run_timeout is not None else None,
     )
+
+
+def design_size(params: Sequence[ParameterSpec], variants: int, samples: int) -> int:
+    """Runs of a design: variants x the grid and list points x the samples (when a parameter is random)."""
+    points = math.prod(len(p.values) if p.kind == "list" else (p.num or 1) for p in params if not p.is_random)
+    return variants * points * (samples if any(p.is_random for p in params) else 1)
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
@@ -340,16 +474,26 @@ def expand_runs(spec: SweepSpec) -> list[RunSpec]:
 
 def _load_run(run: RunSpec) -> Any:
     """The scenario of one run: the base file, its variant and the run's values and seed."""
-    from .scenario import load_scenario
+    from .scenario import apply_overrides, load_scenario
 
     set_values = {k: v for k, v in run.assignments.items() if not k.startswith("simulation.")}
-    step = run.assignments.get("simulation.step", run.step)
     seed = run.seed if "simulation.seed" in run.run_seed_to else None
     for target in run.run_seed_to:
         if target != "simulation.seed":
             set_values[target] = run.seed
-    return load_scenario(run.scenario, run.variant, set_values=set_values, step=step, stop=run.stop,
-                         algorithm=run.algorithm, seed=seed)
+    sim = _run_simulation(run)
+    # the experiment's settings after the start values: start, stop and step checked together, once
+    return apply_overrides(load_scenario(run.scenario, run.variant, set_values=set_values), in_place=True,
+                           step=sim.get("step"), stop=sim.get("stop"), start=sim.get("start"),
+                           algorithm=sim.get("algorithm"), seed=seed)
+
+
+def _run_simulation(run: RunSpec) -> dict[str, Any]:
+    """The experiment settings a run overrides: the sweep's ``stop``/``step``/``algorithm``, then its parameters'
+    ``simulation.*`` values (:data:`SIM_TARGETS`), by setting name (``stop``)."""
+    sim = {k: v for k, v in (("stop", run.stop), ("step", run.step), ("algorithm", run.algorithm)) if v is not None}
+    sim.update({k.split(".", 1)[1]: v for k, v in run.assignments.items() if k.startswith("simulation.")})
+    return sim
 
 
 def _row_head(run: RunSpec) -> dict[str, Any]:
@@ -476,6 +620,7 @@ def check_runs(spec: SweepSpec, runs: Sequence[RunSpec]) -> None:
     from .system import build_system
 
     interfaces: dict[str | None, dict[str, Any]] = {}
+    bases: dict[str | None, Any] = {}
     for run in runs:
         if run.variant not in interfaces:
             try:
@@ -492,7 +637,15 @@ def check_runs(spec: SweepSpec, runs: Sequence[RunSpec]) -> None:
                         raise _fail(f"[sweep]: metric '{m}' is not a metric of the scenario", spec.file, m,
                                     suggest(m, names))
             interfaces[run.variant] = {n: inst.interface for n, inst in system.instances.items()}
-        _check_run_values(spec, run, interfaces[run.variant])
+            bases[run.variant] = _base_simulation(run)
+        _check_run_values(spec, run, interfaces[run.variant], bases[run.variant])
+
+
+def _base_simulation(run: RunSpec) -> Any:
+    """The experiment of the run's variant before any sweep override (start, stop and step of its file)."""
+    from .scenario import load_scenario
+
+    return load_scenario(run.scenario, run.variant).simulation
 
 
 def _run_where(run: RunSpec) -> str:
@@ -500,15 +653,32 @@ def _run_where(run: RunSpec) -> str:
     return f"run {run.index} (" + (f"variant '{run.variant}'" if run.variant else "the base scenario") + ")"
 
 
-def _check_run_values(spec: SweepSpec, run: RunSpec, interfaces: Mapping[str, Any]) -> None:
+def _check_run_values(spec: SweepSpec, run: RunSpec, interfaces: Mapping[str, Any], base: Any = None) -> None:
     """Refuse a run whose start values lie outside their FMU's declared bounds or FMI integer range.
 
     ``interfaces`` are the components' interfaces of the run's variant (resolved once per
-    variant by :func:`check_runs`); the declared bounds are read once per FMU file.
+    variant by :func:`check_runs`); the declared bounds are read once per FMU file. ``base`` is the
+    variant's experiment (its :class:`~orchestration.scenario.SimulationSpec`): the run's
+    ``simulation.*`` values with it must make a valid time grid (a sampled step or stop anywhere in
+    the design is refused up front).
     """
     from .checks import check_start_value, declared_bounds
     from .names import resolve_names
+    from .scenario import normalize_algorithm, step_count
 
+    if base is not None and any(k.startswith("simulation.") for k in run.assignments):
+        sim = {"start": base.start, "stop": base.stop, "step": base.step, **_run_simulation(run)}
+        try:
+            if not all(_is_number(sim[k]) for k in ("start", "stop", "step")):
+                bad = next(k for k in ("start", "stop", "step") if not _is_number(sim[k]))
+                raise ScenarioError(f"simulation.{bad} must be a finite number (s), got {sim[bad]!r}",
+                                    variable=f"simulation.{bad}")
+            step_count(sim["start"], sim["stop"], sim["step"], spec.file)
+            if "algorithm" in sim:
+                normalize_algorithm(sim["algorithm"], spec.file)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{_run_where(run)} with {', '.join(f'simulation.{k} = {v!r}' for k, v in sim.items())}"
+                                f": {exc.detail}", file=spec.file, variable=exc.variable) from exc
     targets = {k: v for k, v in run.assignments.items() if not k.startswith("simulation.")}
     targets.update({t: run.seed for t in run.run_seed_to if t != "simulation.seed"})
     for target, value in targets.items():
@@ -575,7 +745,8 @@ def run_sweep(
     crashes is a failed row with its reason, and the sweep goes on. Each finished run is appended
     at once to the journal. On SIGINT (or SIGTERM, see :mod:`orchestration.signals`) the runs in
     flight are stopped, the cluster is closed, the tables are written from the journal and
-    :class:`SweepInterrupted` is raised; the same call later resumes.
+    :class:`SweepInterrupted` is raised; the same call later resumes. The sweep's own SIGINT handler
+    is in place meanwhile (:class:`_Interrupts`), whatever the process inherited.
 
     Parameters
     ----------
@@ -595,6 +766,15 @@ def run_sweep(
     run_timeout : float, optional
         Wall-clock limit of one run, s.
     """
+    with _Interrupts() as stop:
+        return _run_sweep(spec, out_dir, stop, scheduler=scheduler, workers=workers, retry_failed=retry_failed,
+                          progress=progress, executor=executor, run_timeout=run_timeout)
+
+
+def _run_sweep(spec: SweepSpec, out_dir: str | Path, stop: _Interrupts, *, scheduler: str | None, workers: int,
+               retry_failed: bool, progress: bool, executor: Callable[..., dict[str, Any]] | None,
+               run_timeout: float | None) -> Any:
+    """:func:`run_sweep` with its interrupt handler in place."""
     import shutil
     import tempfile
 
@@ -603,6 +783,8 @@ def run_sweep(
     runs = expand_runs(spec)
     check_runs(spec, runs)
     limit = run_timeout if run_timeout is not None else spec.run_timeout
+    # from here on an interrupt is a request, honoured where the journal and the cluster stay whole
+    stop.deferred = True
     with claim(out_dir, resume=True) as folder:
         out = folder.path
         journal = out / "runs.jsonl"
@@ -613,81 +795,138 @@ def run_sweep(
             "sweep": spec.file, "scenario": str(spec.scenario), "variants": spec.variants, "method": spec.method,
             "samples": spec.samples, "seed": spec.seed, "runs": len(runs), "already_done": len(runs) - len(todo),
             "run_timeout": limit, "parameters": [asdict(p) for p in spec.parameters]}, indent=2, default=str))
-        interrupted = False
-        if todo:
+        if todo and not stop.requested:
             tmp_root = tempfile.mkdtemp(prefix=f"uuv-cosim-sweep-{spec.name}-")
             try:
-                interrupted = _run_on_dask(todo, keep, journal, tmp_root, scheduler=scheduler, workers=workers,
-                                           progress=progress, name=spec.name, limit=limit,
-                                           executor=executor or execute_run_process)
+                _run_on_dask(todo, keep, journal, tmp_root, stop, scheduler=scheduler, workers=workers,
+                             progress=progress, name=spec.name, limit=limit, executor=executor or execute_run_process)
             finally:
                 shutil.rmtree(tmp_root, ignore_errors=True)
         rows = [keep[r.run_id] for r in runs if r.run_id in keep]
         frame = write_tables(rows, out) if rows else None
-    if interrupted:
+    if stop.requested:
         raise SweepInterrupted(len(rows), len(runs), out)
     return frame
 
 
-@contextlib.contextmanager
-def _sigint_ignored_in_children() -> Any:
-    """SIGINT ignored while the local cluster starts its processes, which inherit it (no tracebacks)."""
-    import signal
-    import threading
+class _Interrupts:
+    """The sweep's SIGINT handler, in place for the whole sweep (main thread only).
 
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old)
+    It is installed whatever handled SIGINT before, an inherited ``SIG_IGN`` included: a command
+    started in the background of a non-interactive shell (``setsid uuv-cosim sweep ... &``) inherits
+    SIGINT ignored, and :mod:`orchestration.signals` hands the guard's forwarded SIGINT and SIGTERM to
+    the SIGINT handler in place, so under ``SIG_IGN`` both were dropped and the sweep ran to its end.
+    While ``deferred`` is false (expanding and checking the design) an interrupt raises
+    ``KeyboardInterrupt``; then it only sets ``requested``, which the sweep polls: no journal line cut,
+    no cluster left half started.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.deferred = False
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _Interrupts:
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._old[signal.SIGINT] = signal.signal(signal.SIGINT, self._on_interrupt)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for signum, handler in self._old.items():
+            signal.signal(signum, handler)
+        self._old.clear()
+
+    def _on_interrupt(self, signum: int, frame: Any) -> None:
+        # SIGTERM and the forwarded SIGINT are recorded by orchestration.signals before they reach here
+        self.requested = True
+        if not self.deferred:
+            raise KeyboardInterrupt
+
+    def _on_deferred(self, signum: int, frame: Any) -> None:
+        from . import signals
+
+        signals.note(signal.SIGINT if signum == signals.FORWARDED_SIGINT else signum)
+        self.requested = True
+
+    @contextlib.contextmanager
+    def children_ignore_sigint(self) -> Any:
+        """SIGINT ignored while the local cluster starts its processes, which inherit it (no tracebacks).
+
+        Meanwhile SIGTERM and the guard's forwarded SIGINT (whose handlers would find SIGINT ignored)
+        are recorded and set ``requested``.
+        """
+        from .signals import FORWARDED_SIGINT
+
+        if signal.SIGINT not in self._old:  # not the main thread: no handler of ours, none to change
+            yield
+            return
+        saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, FORWARDED_SIGINT)}
+        for s, handler in saved.items():
+            if callable(handler):  # installed by orchestration.signals: keep their meaning
+                signal.signal(s, self._on_deferred)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, self._on_interrupt)
+            for s, handler in saved.items():
+                if callable(handler):
+                    signal.signal(s, handler)
 
 
-def _run_on_dask(todo: list[RunSpec], keep: dict[str, dict[str, Any]], journal: Path, tmp_root: str, *,
-                 scheduler: str | None, workers: int, progress: bool, name: str, limit: float | None,
-                 executor: Callable[..., dict[str, Any]]) -> bool:
-    """Run ``todo`` and journal each row as it finishes; True when interrupted."""
+_POLL = 0.2
+"""s between two looks at an interrupt request while the sweep waits for its runs."""
+
+
+def _run_on_dask(todo: list[RunSpec], keep: dict[str, dict[str, Any]], journal: Path, tmp_root: str,
+                 stop: _Interrupts, *, scheduler: str | None, workers: int, progress: bool, name: str,
+                 limit: float | None, executor: Callable[..., dict[str, Any]]) -> None:
+    """Run ``todo`` and journal each row as it finishes, until done or ``stop.requested``."""
     import logging
 
     import dask
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import Client, LocalCluster, wait
 
     cluster = client = None
     bar = _NoBar()
     futures: dict[Any, RunSpec] = {}
-    interrupted = False
     try:
         if scheduler is None:
             # every scratch folder of the cluster under tmp_root, removed with it
-            with _sigint_ignored_in_children(), dask.config.set({"temporary-directory": tmp_root}):
+            with stop.children_ignore_sigint(), dask.config.set({"temporary-directory": tmp_root}):
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                        dashboard_address=None, local_directory=tmp_root,
                                        silence_logs=logging.ERROR)
-            client = Client(cluster)
-        else:
-            client = Client(scheduler)
-        futures = {client.submit(executor, run, limit, tmp_root, key=f"run-{run.run_id}", pure=False): run
-                   for run in todo}
+        if stop.requested:
+            return
+        client = Client(cluster if cluster is not None else scheduler)
+        for run in todo:
+            if stop.requested:
+                return
+            futures[client.submit(executor, run, limit, tmp_root, key=f"run-{run.run_id}", pure=False)] = run
         bar = _progress(len(todo), progress, name)
+        pending = set(futures)
         with journal.open("a") as fh:
-            for future in as_completed(futures):
-                run = futures[future]
+            while pending and not stop.requested:
                 try:
-                    row = future.result()
-                except Exception as exc:  # the worker process died (KilledWorker) or the task failed
-                    row = _failed_row(run, f"worker lost: {type(exc).__name__}: {exc}")
-                fh.write(json.dumps(row, default=float) + "\n")
-                fh.flush()
-                keep[run.run_id] = row
-                bar.update(1)
-    except KeyboardInterrupt:
-        interrupted = True
+                    done, pending = wait(pending, timeout=_POLL, return_when="FIRST_COMPLETED")
+                except TimeoutError:  # none finished yet: look at the interrupt request again
+                    continue
+                for future in sorted(done, key=lambda f: futures[f].index):
+                    run = futures[future]
+                    try:
+                        row = future.result()
+                    except Exception as exc:  # the worker process died (KilledWorker) or the task failed
+                        row = _failed_row(run, f"worker lost: {type(exc).__name__}: {exc}")
+                    fh.write(json.dumps(row, default=float) + "\n")
+                    fh.flush()
+                    keep[run.run_id] = row
+                    bar.update(1)
     finally:
         bar.close()
         _shutdown(client, cluster, list(futures))
-    return interrupted
 
 
 def _shutdown(client: Any, cluster: Any, futures: list[Any]) -> None:
