@@ -169,8 +169,9 @@ def _read_bounds(path: Path) -> dict[str, Bound]:
             continue
         declared = v.declaredType
         low, high = (_number(getattr(v, key, None) or getattr(declared, key, None), kind) for key in ("min", "max"))
-        items = [_number(getattr(item, "value", None), int) for item in getattr(declared, "items", None) or ()]
-        if v.type == "Enumeration" and items and None not in items:
+        values = [_number(getattr(item, "value", None), int) for item in getattr(declared, "items", None) or ()]
+        items = [x for x in values if x is not None]
+        if v.type == "Enumeration" and items and len(items) == len(values):
             # an enumeration's min and max default to its items' smallest and largest value (FMI 2.0 2.2.3)
             low = min(items) if low is None else low
             high = max(items) if high is None else high

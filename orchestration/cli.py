@@ -28,6 +28,7 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import warnings
@@ -42,8 +43,8 @@ from .errors import ScenarioError, ScenarioWarning
 from .interface import binary_name, load_interface
 from .names import compress_names
 from .process_exit import exit_process
-from .scenario import Scenario, load_any, load_scenario, parse_assignment
-from .system import build_system
+from .scenario import Scenario, load_any, parse_assignment
+from .system import build_system, check_binaries
 
 __all__ = ["EXIT_FAULT", "EXIT_INTERRUPTED", "EXIT_INVALID", "EXIT_OK", "entry", "main"]
 
@@ -152,6 +153,7 @@ def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, ro
     # folder of a scenario holds only its latest run
     with outdir.claim(out, overwrite=args.overwrite or args.out is None), realtime.warnings_as_lines():
         system = build_system(sc)
+        check_binaries(system)
         if figures is not None and not system.plots:  # report.html only: no figure to draw
             figures.close()
             figures = None
@@ -165,12 +167,8 @@ def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, ro
         print(f"{sc.name}: {result.status}, {result.steps_done}/{result.n_steps} steps "
               f"({system.algorithm}, h={system.h:g} s) in {result.wall_time:.3g} s -> {out}")
         _warn_logged_errors(result)
-        if not args.no_plots:
-            from . import report
-
-            print(f"  interactive report: {report.write_report(result, Path(out) / 'report.html')}")
-            _list_in_manifest(result, "report.html")
-        problem = _figures_written(result, figures)
+        unwritten = _report_written(result, Path(out) / "report.html") if not args.no_plots else None
+        problem = _figures_written(result, figures) or unwritten
     for k, v in result.metrics.items():
         print(f"  {k} = {v:.6g}")
     if result.fault is not None:
@@ -189,6 +187,27 @@ def _warn_logged_errors(result: Any) -> None:
     for name, errors in result.manifest.get("fmu_logged_errors", {}).items():
         print(f"warning: component '{name}': its FMU logged {errors['count']} error message(s) while its calls "
               f"returned OK (manifest.json, fmu_logged_errors); the first: {errors['first']}", file=sys.stderr)
+
+
+def _report_written(result: Any, path: Path) -> str | None:
+    """Write ``report.html`` and list it in the manifest; on a failure (a full disk) remove what was written, say
+    why in the manifest (``report_error``) and return the one-line failure."""
+    from . import report
+
+    try:
+        print(f"  interactive report: {report.write_report(result, path)}")
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            path.unlink()
+        problem = f"{path}: cannot write the report: {exc.strerror or exc}"
+        result.manifest["report_error"] = problem
+        from .observers import write_json
+
+        with contextlib.suppress(OSError):
+            write_json(path.parent / "manifest.json", result.manifest)
+        return problem
+    _list_in_manifest(result, path.name)
+    return None
 
 
 def _list_in_manifest(result: Any, name: str) -> None:
@@ -358,7 +377,7 @@ def _validate(path: Path, variant: str | None, strict: bool = False, **overrides
 
 def _add_export_ssp(sub: Any) -> None:
     e = sub.add_parser("export-ssp", help="export a scenario (with a variant) as an SSP 1.0 archive")
-    e.add_argument("scenario", type=Path)
+    e.add_argument("scenario", type=Path, help="scenario TOML, or SSP (.ssp, .ssd, a folder) or OSP XML as run takes")
     e.add_argument("--variant", help="apply a [variants.NAME] table first")
     _add_time_options(e)
     _add_value_options(e)
@@ -367,23 +386,30 @@ def _add_export_ssp(sub: Any) -> None:
     e.add_argument("--parameter-set", default="default", help="name of the parameter sets (default: default)")
     e.add_argument("--osp", type=Path, metavar="DIR",
                    help="also write DIR/OspSystemStructure.xml (libcosim) with the FMUs copied beside it")
+    e.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --out file (and the files --osp writes) instead of refusing")
     e.set_defaults(handler=_export_ssp)
 
 
 def _export_ssp(args: argparse.Namespace) -> int:
-    sc = load_scenario(args.scenario, variant=args.variant, set_values=dict(parse_assignment(s) for s in args.set),
-                       step=args.step, stop=args.stop, seed=args.seed)
-    system = build_system(sc, emit_warnings=False)
+    sc = load_any(args.scenario, args.variant, set_values=dict(parse_assignment(s) for s in args.set),
+                  step=args.step, stop=args.stop, seed=args.seed)
     out = args.out or _default_out(sc, args.variant).with_suffix(".ssp")
     from . import osp, ssp
 
-    exported = ssp.export_ssp(system, out, parameter_set=args.parameter_set, parameter_files=args.ssv)
+    # both destinations are checked before any FMU is loaded and before anything is written
+    ssp.check_ssp_destination(out, overwrite=args.overwrite)
+    if args.osp is not None:
+        osp.check_osp_destination(args.osp, sc, copy_fmus=True, overwrite=args.overwrite)
+    system = build_system(sc, emit_warnings=False)
+    exported = ssp.export_ssp(system, out, parameter_set=args.parameter_set, parameter_files=args.ssv,
+                              overwrite=args.overwrite)
     print(f"{sc.name}: {len(system.instances)} components, {len(system.connections)} connections, step "
           f"{system.h:g} s, {system.t0:g}..{system.stop:g} s -> {exported.path}")
     print(f"  parameter set '{exported.parameter_set}' (ecos: --parameterSet {exported.parameter_set}); "
           "libcosim applies it by default")
     if args.osp is not None:
-        print(f"  OSP system structure -> {osp.export_osp(system, args.osp, copy_fmus=True)}")
+        print(f"  OSP system structure -> {osp.export_osp(system, args.osp, copy_fmus=True, overwrite=args.overwrite)}")
     return EXIT_OK
 
 
@@ -391,9 +417,11 @@ def _export_ssp(args: argparse.Namespace) -> int:
 
 def _add_compare(sub: Any) -> None:
     p = sub.add_parser("compare", help="run every variant of a scenario and write a comparison report")
-    p.add_argument("scenario", type=Path)
+    p.add_argument("scenario", type=Path, help="scenario TOML, or SSP (.ssp, .ssd, a folder) or OSP XML as run takes")
     p.add_argument("--variants", help="comma-separated variant names (default: all of the file)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default results/compare/NAME)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an earlier comparison's results in --out (only the files the project wrote)")
     _add_time_options(p)
     p.set_defaults(handler=_compare)
 
@@ -402,7 +430,11 @@ def _compare(args: argparse.Namespace) -> int:
     variants = [v.strip() for v in args.variants.split(",")] if args.variants else None
     from . import compare
 
-    c = compare.compare_variants(args.scenario, variants, args.out, step=args.step, stop=args.stop, progress=None)
+    # the output folder is checked, created and locked before any FMU is loaded (as run's); warnings are
+    # printed as run prints them, one 'warning: ...' line each
+    with realtime.warnings_as_lines():
+        c = compare.compare_variants(args.scenario, variants, args.out, step=args.step, stop=args.stop,
+                                     progress=None, overwrite=args.overwrite)
     print(f"report: {c.report}, {c.html}")
     for label, r in c.results.items():
         summary = ", ".join(f"{k}={compare.fmt_number(v)}" for k, v in r.metrics.items())
@@ -483,6 +515,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INVALID
 
 
+TRACEBACK_VARIABLE = "UUV_COSIM_TRACEBACK"
+"""``UUV_COSIM_TRACEBACK=1``: an internal error prints its traceback before its one line."""
+
+
 def _main_status() -> int:
     try:
         return main()
@@ -491,6 +527,30 @@ def _main_status() -> int:
     except KeyboardInterrupt:
         print(f"interrupted ({signals.signal_name()})", file=sys.stderr)
         return signals.exit_status()
+    except Exception as exc:  # a defect of the command: one line (the traceback with UUV_COSIM_TRACEBACK=1)
+        if os.environ.get(TRACEBACK_VARIABLE) == "1":
+            import traceback
+
+            traceback.print_exc()
+        text = " ".join(str(exc).split())[:500]
+        print(f"error: internal error, {type(exc).__name__}{': ' + text if text else ''} (a defect of uuv-cosim; "
+              f"{TRACEBACK_VARIABLE}=1 shows where)", file=sys.stderr)
+        return EXIT_FAULT
+
+
+def _standard_descriptors() -> None:
+    """Open /dev/null on any of descriptors 0-2 the command was started without (``uuv-cosim run ... >&-``), so
+    that no file the command opens later becomes its standard output and nothing it prints fails."""
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            os.open(os.devnull, os.O_RDWR)  # the lowest free descriptor: this one
+    # Python set the streams of closed descriptors to None; they write to /dev/null now
+    if sys.stdout is None:
+        sys.stdout = open(1, "w", closefd=False)  # noqa: SIM115 (the process's stream, never closed)
+    if sys.stderr is None:
+        sys.stderr = open(2, "w", closefd=False)  # noqa: SIM115
 
 
 def entry() -> None:
@@ -501,6 +561,7 @@ def entry() -> None:
     # loaded from here on (scipy's, by the FMUs), not numpy's, loaded with orchestration
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    _standard_descriptors()
     status = EXIT_INVALID
     try:
         status = guard.run_guarded(_main_status, exit_process)

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from . import signals
+from . import guard, signals
 from .algorithm import MasterAlgorithm, Termination, make_algorithm
 from .checks import check_memory
 from .errors import ScenarioError, SimulationFault, SimulationInterrupted
@@ -266,6 +266,7 @@ class Execution:
                                       csv_path=out / "signals.csv" if out is not None else None,
                                       memory_limit=self.record_memory)
         if out is not None:
+            guard.register_manifest(out / "manifest.json")  # completed by the guard if it must kill a hung run
             write_json(out / "manifest.json", build_manifest(
                 system, algorithm=alg.name, step=alg.h, status="running", wall_time=0.0, steps_done=0,
                 n_steps=alg.n_steps, files=["signals.csv", "manifest.json"]))

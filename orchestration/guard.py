@@ -12,8 +12,10 @@ exit status is the child's (128 + the signal number for a signal).
 The parent forwards SIGINT (as :data:`orchestration.signals.FORWARDED_SIGINT`, which OSQP's solver
 cannot swallow), SIGTERM and SIGHUP to the child, which runs in a process group of its
 own (so that a Ctrl-C at the terminal reaches it once, through the parent) and dies with the
-parent (``PR_SET_PDEATHSIG``); the third such signal kills the child (SIGKILL): the way out of an
-FMU hung in the master's process. ``UUV_COSIM_GUARD=0`` in
+parent (``PR_SET_PDEATHSIG``). The child has :data:`GRACE_S` (``UUV_COSIM_INTERRUPT_GRACE``) after the
+first such signal to stop, and the third kills it at once (SIGKILL): the way out of an FMU hung in the
+master's process; the guard then says where the run was stuck and completes its manifest (status
+``interrupted``), and the exit status is the interrupt's (130, 143). ``UUV_COSIM_GUARD=0`` in
 the environment (or a platform without ``fork``) runs the work in the process itself.
 """
 
@@ -33,12 +35,19 @@ from typing import Any
 
 from .signals import FORWARDED_SIGINT, signal_name
 
-__all__ = ["OWN_STATUSES", "guarding", "run_guarded", "traced"]
+__all__ = ["GRACE_VARIABLE", "OWN_STATUSES", "guarding", "register_manifest", "run_guarded", "traced"]
 
 OWN_STATUSES = frozenset({0, 1, 2, 130, 143})
 """Exit statuses the command itself uses (ok, fault, invalid, interrupted by SIGINT / SIGTERM)."""
 _CRUMB = struct.Struct("<Bd64s48s")
 """Breadcrumb: inside an FMU call (1) or not (0), time (s), component (UTF-8), call."""
+_PATH_SIZE = 4096
+"""Bytes after the breadcrumb for the run's manifest path (UTF-8, NUL-terminated): :func:`register_manifest`."""
+GRACE_S = 20.0
+"""s the work has, after the first interrupt (SIGINT, SIGTERM, SIGHUP), to stop before the guard kills it: a run
+stops at its next step, an FMU hung in the master's process never returns."""
+GRACE_VARIABLE = "UUV_COSIM_INTERRUPT_GRACE"
+"""The environment variable that sets another grace period, s."""
 _SHARED: mmap.mmap | None = None
 _GUARDING = False
 
@@ -51,6 +60,26 @@ def guarding() -> bool:
 def _write(inside: int, t: float, component: bytes, call: bytes) -> None:
     if _SHARED is not None:
         _CRUMB.pack_into(_SHARED, 0, inside, t, component, call)
+
+
+def register_manifest(path: str | Path) -> None:
+    """Tell the guard where the run's manifest is, so that it can complete it if it has to kill the work."""
+    if _SHARED is not None:
+        data = os.fsencode(Path(path).resolve())[:_PATH_SIZE - 1] + b"\0"
+        _SHARED[_CRUMB.size:_CRUMB.size + len(data)] = data
+
+
+def _registered_manifest(shared: mmap.mmap) -> Path | None:
+    raw = bytes(shared[_CRUMB.size:_CRUMB.size + _PATH_SIZE]).split(b"\0", 1)[0]
+    return Path(os.fsdecode(raw)) if raw else None
+
+
+def _grace() -> float:
+    try:
+        value = float(os.environ.get(GRACE_VARIABLE, GRACE_S))
+    except ValueError:
+        return GRACE_S
+    return value if value > 0 else GRACE_S
 
 
 def _leave() -> None:
@@ -135,6 +164,28 @@ def traced(factory: Callable[[str, Any, Path], Any]) -> Callable[[str, Any, Path
     return make
 
 
+def _report_killed(why: str, signum: int, crumb: tuple, manifest: Path | None) -> None:
+    """The work killed by the guard after an interrupt: one line (where it was stuck, what to do) and its
+    manifest, if it wrote one, completed (status ``interrupted``, the line as its fault)."""
+    inside, t, component, call = crumb
+    line = f"interrupted ({signal_name(signum)}), and the run did not stop ({why}): killed"
+    if inside:
+        name = component.rstrip(b"\0").decode("utf-8", "replace")
+        what = call.rstrip(b"\0").decode("utf-8", "replace")
+        line += (f" inside {what} of component '{name}' at t={t:.9g} s, an FMU hung in the master's process; the "
+                 f"results streamed so far are on disk. Run it isolated with a call limit (--isolate {name} "
+                 "--timeout S) to contain a hang")
+    print(f"error: {line}", file=sys.stderr, flush=True)
+    if manifest is not None:
+        import json
+
+        with contextlib.suppress(OSError, ValueError):
+            data = json.loads(manifest.read_text())
+            if data.get("status") == "running":
+                data.update(status="interrupted", fault=line)
+                manifest.write_text(json.dumps(data, indent=2) + "\n")
+
+
 def _report(code: int, crumb: tuple) -> None:
     inside, t, component, call = crumb
     how = f"was killed by signal {-code} ({signal_name(-code)})" if code < 0 else f"ended with exit status {code}"
@@ -160,7 +211,7 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
     global _SHARED, _GUARDING
     if not hasattr(os, "fork") or os.environ.get("UUV_COSIM_GUARD") == "0":
         return work()
-    shared = mmap.mmap(-1, _CRUMB.size)  # anonymous and shared: the child's writes are seen here
+    shared = mmap.mmap(-1, _CRUMB.size + _PATH_SIZE)  # anonymous and shared: the child's writes are seen here
     # the child's temporary files (FMU extractions) go to a folder of its own, removed however it ends
     tmp = tempfile.mkdtemp(prefix="uuv-cosim-run-")
     for stream in (sys.stdout, sys.stderr):  # None when the command started with that descriptor closed
@@ -188,25 +239,42 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
 
     _GUARDING = True
     received: list[int] = []
+    killed: list[str] = []
+
+    def kill(why: str) -> None:
+        killed.append(why)
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
 
     def forward(signum: int, frame: Any) -> None:
         received.append(signum)
-        # the third interrupt kills the work (an FMU hung in its process never sees the first two)
+        if len(received) >= 3:  # the third interrupt kills the work at once
+            kill("a third interrupt")
+            return
+        if len(received) == 1:  # the work has a grace period to stop (an FMU hung in its process never does)
+            signal.setitimer(signal.ITIMER_REAL, _grace())
         # a SIGINT goes as FORWARDED_SIGINT, which no library swallows (OSQP takes SIGINT during a solve)
-        sent = FORWARDED_SIGINT if signum == signal.SIGINT else signum
         with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, signal.SIGKILL if len(received) >= 3 else sent)
+            os.kill(pid, FORWARDED_SIGINT if signum == signal.SIGINT else signum)
 
     for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(s, forward)
+    def late(signum: int, frame: Any) -> None:
+        kill(f"no stop within {_grace():g} s of {signal_name(received[0])}")
+
+    signal.signal(signal.SIGALRM, late)
     while True:
         try:
             _, st = os.waitpid(pid, 0)
             break
         except InterruptedError:
             continue
+    signal.setitimer(signal.ITIMER_REAL, 0)
     code = os.waitstatus_to_exitcode(st)
     shutil.rmtree(tmp, ignore_errors=True)
+    if killed and code == -signal.SIGKILL:
+        _report_killed(killed[0], received[0], _CRUMB.unpack_from(shared, 0), _registered_manifest(shared))
+        return 128 + received[0]  # interrupted, as the user asked: 130 (SIGINT), 143 (SIGTERM), 129 (SIGHUP)
     if code not in OWN_STATUSES:
         _report(code, _CRUMB.unpack_from(shared, 0))
     return code if code >= 0 else 128 - code

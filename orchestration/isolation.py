@@ -1147,3 +1147,7 @@ class InProcessWatchdog:
                        "time limit, which turns a hang into a fault with the results up to it.")
                 with contextlib.suppress(Exception):
                     print(msg, file=self.stream or sys.stderr, flush=True)
+                recorder = getattr(self.execution, "recorder", None)
+                with contextlib.suppress(Exception):  # the rows up to the hung call on disk, whatever ends the run
+                    if recorder is not None:
+                        recorder.flush()

@@ -38,6 +38,9 @@ from .dist_version import installed_version as _version
 from .results_io import header_line
 from .system import Ref, System
 
+_FLUSH_LOCK = threading.Lock()
+"""Held by a recorder's flush: the run's loop and the watchdog's thread never write the CSV at once."""
+
 __all__ = ["Recorder", "StreamingRecorder", "build_manifest", "file_sha256", "hand_rows_to", "make_recorder",
            "platform_prefetched", "prefetch_platform", "write_json"]
 
@@ -139,11 +142,13 @@ class Recorder:
         self._sink.flush()
 
     def flush(self) -> None:
-        """Append the rows recorded since the last flush to the streamed CSV."""
-        if self._sink is not None and self.rows > self.flushed:
-            self._write_rows(self._sink, self.flushed, self.rows)
-            self.flushed = self.rows
-            self._sink.flush()
+        """Append the rows recorded since the last flush to the streamed CSV (the run's loop once a second; the
+        in-process watchdog's thread when a call hangs: one at a time, :data:`_FLUSH_LOCK`)."""
+        with _FLUSH_LOCK:
+            if self._sink is not None and self.rows > self.flushed:
+                self._write_rows(self._sink, self.flushed, self.rows)
+                self.flushed = self.rows
+                self._sink.flush()
 
     def finish(self) -> None:
         """Flush and close the streamed CSV (the rows not yet written handed to the command's
@@ -151,8 +156,9 @@ class Recorder:
         if self._sink is not None:
             if not self._hand_off():
                 self.flush()
-            self._sink.close()
-            self._sink = None
+            with _FLUSH_LOCK:
+                self._sink.close()
+                self._sink = None
 
     def _hand_off(self) -> bool:
         """Send the rows not yet in the streamed CSV to the row writer of :func:`hand_rows_to`; False if none
@@ -240,11 +246,12 @@ class StreamingRecorder(Recorder):
         self.base = self.rows
 
     def flush(self) -> None:
-        """Append the rows recorded since the last flush to the CSV (those still in memory)."""
-        if self._sink is not None and self.rows > self.flushed:
-            self._write_rows(self._sink, self.flushed, self.rows, offset=self.base)
-            self.flushed = self.rows
-            self._sink.flush()
+        """Append the rows recorded since the last flush to the CSV (those still in memory; one flush at a time)."""
+        with _FLUSH_LOCK:
+            if self._sink is not None and self.rows > self.flushed:
+                self._write_rows(self._sink, self.flushed, self.rows, offset=self.base)
+                self.flushed = self.rows
+                self._sink.flush()
 
     def finish(self) -> None:
         """Spill the last rows, close both files and map the raw file for :meth:`signals`."""

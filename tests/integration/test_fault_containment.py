@@ -248,6 +248,36 @@ def test_cli_in_process_hang_is_named_and_the_warning_tells_to_isolate(
     assert "cannot be stopped" in warning and "--isolate controller" in warning
 
 
+@pytest.mark.parametrize("sent", ["SIGTERM", "SIGINT"])
+def test_cli_one_interrupt_ends_a_run_hung_in_process_after_the_grace_period(
+        s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path, sent: str) -> None:
+    """What a batch scheduler sends once: the guard gives the run UUV_COSIM_INTERRUPT_GRACE s to stop, then kills the
+    work hung in the FMU's doStep, says where it hung, completes the manifest and exits with the interrupt's status."""
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    proc = start_cli([*_fault_args(s1_file, fault_controller, "hang", out), "--timeout", "1"], tmpdir_private,
+                     env={"UUV_COSIM_INTERRUPT_GRACE": "2"})
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and "has not returned" not in proc.stderr.readline():
+        pass
+    signum = getattr(signal, sent)
+    sent_at = time.monotonic()
+    os.kill(proc.pid, signum)  # the guard's pid: one signal, as `timeout` or a scheduler sends it
+    _, err = proc.communicate(timeout=60)
+    assert 2.0 <= time.monotonic() - sent_at < 30
+    assert proc.returncode == 128 + signum, err
+    (line,) = [x for x in err.splitlines() if x.startswith("error:")]
+    assert line.startswith(f"error: interrupted ({sent}), and the run did not stop (no stop within 2 s of {sent}): "
+                           "killed inside fmi2DoStep of component 'controller' at t=1 s"), line
+    assert "--isolate controller --timeout S" in line
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "interrupted" and manifest["fault"] == line.removeprefix("error: ")
+    assert read_csv(out / "signals.csv")[1].shape[0] >= 2  # rows streamed before the hang
+    assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
+
+
 @pytest.mark.parametrize("isolate", [pytest.param(["--isolate", "plant"], id="alone"),
                                      pytest.param(["--isolate", "plant:w", "--isolate", "observer:w"], id="group")])
 def test_cli_sigterm_writes_partial_results_and_leaves_nothing(s1_file: Path, tmp_path: Path,
