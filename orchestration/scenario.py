@@ -888,8 +888,13 @@ def _read_toml(p: Path) -> tuple[dict, bytes]:
     if not p.is_file():
         raise ScenarioError("scenario file not found", file=str(p))
     raw = p.read_bytes()
+    if raw[:4] == b"PK\x03\x04":  # a zip archive: an FMU (or an SSP without its suffix) given as a scenario
+        what = "an FMU" if p.suffix.lower() == ".fmu" else "a zip archive"
+        raise ScenarioError(f"{what} is not a scenario: give a scenario file (TOML) or an SSP (.ssp, .ssd, a folder); "
+                            "'uuv-cosim inspect' or 'validate' describe an FMU", file=str(p))
     try:
-        return tomllib.loads(raw.decode("utf-8")), raw
+        # a UTF-8 byte order mark (some Windows editors write one) is not TOML's, and not the user's meaning
+        return tomllib.loads(raw.decode("utf-8").removeprefix("\ufeff")), raw
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"not valid TOML: {exc}", file=str(p)) from exc
 

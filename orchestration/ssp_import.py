@@ -56,7 +56,7 @@ def _float_attr(el: ET.Element, key: str, file: str, where: str) -> float | None
         raise ScenarioError(f"{where}: {key}=\"{text}\" is not a number", file=file, variable=key) from exc
 
 
-def _resolve_source(uri: str, base: Path, file: str, comp: str) -> Path:
+def _resolve_source(uri: str, base: Path, file: str, comp: str | None) -> Path:
     parsed = urlparse(uri)
     if parsed.scheme in ("", "file") or (len(parsed.scheme) == 1 and uri[1:3] in (":\\", ":/")):
         path = Path(unquote(parsed.path)) if parsed.scheme == "file" else Path(uri)
@@ -66,6 +66,33 @@ def _resolve_source(uri: str, base: Path, file: str, comp: str) -> Path:
         return path.resolve()
     raise ScenarioError(f"source '{uri}': only relative paths and file: URIs are supported", file=file,
                         component=comp, variable="source")
+
+
+MAX_ARCHIVE_BYTES = 4 * 2**30
+"""The largest uncompressed content of an ``.ssp`` archive that is extracted (a few FMUs hold tens of MB; an
+archive of 3 MB that expands to 1 GiB of zeros is a zip bomb)."""
+
+
+def _check_archive_size(path: Path) -> None:
+    """Refuse an archive whose members expand beyond :data:`MAX_ARCHIVE_BYTES` or the free space of the temporary
+    folder, before anything is extracted."""
+    import shutil
+    import tempfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            total = sum(info.file_size for info in z.infolist())
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise ScenarioError(f"not a readable SSP archive: {exc}", file=str(path)) from exc
+    try:
+        free = shutil.disk_usage(tempfile.gettempdir()).free
+    except OSError:
+        free = None
+    limit = MAX_ARCHIVE_BYTES if free is None else min(MAX_ARCHIVE_BYTES, free)
+    if total > limit:
+        raise ScenarioError(f"the archive expands to {total / 2**20:.0f} MiB, more than the {limit / 2**20:.0f} MiB "
+                            "it may take (the free space of the temporary folder, at most "
+                            f"{MAX_ARCHIVE_BYTES // 2**30} GiB)", file=str(path))
 
 
 def _open(path: Path) -> tuple[Path, Path]:
@@ -79,7 +106,11 @@ def _open(path: Path) -> tuple[Path, Path]:
         return ssd, path
     if not path.is_file():
         raise ScenarioError("SSP file not found", file=str(path))
+    if path.suffix.lower() == ".ssp" and not zipfile.is_zipfile(path):
+        raise ScenarioError("not an SSP archive: an .ssp file is a zip archive (this one is not, or is corrupt)",
+                            file=str(path))
     if zipfile.is_zipfile(path):
+        _check_archive_size(path)
         tmp = temporary_folder("uuv-ssp-")
         with zipfile.ZipFile(path) as z:
             for member in z.namelist():
@@ -135,7 +166,9 @@ def _parameter_bindings(el: ET.Element, base: Path, file: str, where: str) -> li
         elif source := b.get("source"):
             if b.get("sourceBase", "SSD") != "SSD":
                 raise ScenarioError(f"{here}: sourceBase='{b.get('sourceBase')}' is not supported", file=file)
-            ssv = _resolve_source(source, base, file, where)
+            # the component named once in the message (``where`` is "component 'X'" or the system's label)
+            owner = where.removeprefix("component '").removesuffix("'") if where.startswith("component '") else None
+            ssv = _resolve_source(source, base, file, owner)
             try:
                 ps = ET.parse(ssv).getroot()
             except ET.ParseError as exc:

@@ -255,7 +255,8 @@ def _check_settable(v: Variable, itf: FMUInterface, file: str, comp: str) -> Non
         what = (f"initial {v.initial}); settable are parameters, inputs and exact/approx initial values" if not fmi1
                 else "no start value declared); settable in FMI 1.0 are inputs and variables that declare a start")
         raise ScenarioError(
-            f"cannot set a start value on a {v.causality} variable (variability {v.variability}, {what}",
+            f"cannot set a start value on {_article(v.causality)} {v.causality} variable (variability "
+            f"{v.variability}, {what}",
             file=file, component=comp, variable=v.name, suggestions=suggest(v.name, itf.names("parameter")))
 
 

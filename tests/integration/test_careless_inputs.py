@@ -179,3 +179,33 @@ def test_a_report_that_cannot_be_written_is_one_line_and_the_rest_is_kept(tmp_pa
     assert "report.html" not in manifest["files"] and not (out / "report.html").exists()
     assert {"signals.csv", "metrics.json", "figure3.png"} <= {p.name for p in out.iterdir()}
     assert read_signals(out / "signals.csv")["time"][-1] == 2.0
+
+
+def test_files_of_the_wrong_kind_are_named_for_what_they_are(tmp_path, fmus):
+    not_zip = tmp_path / "empty.ssp"
+    not_zip.write_text("")
+    assert "not an SSP archive: an .ssp file is a zip archive" in refused(not_zip, tmp_path)
+    line = refused(fmus[("Dahlquist", "2")], tmp_path)
+    assert "an FMU is not a scenario" in line and "'uuv-cosim inspect' or 'validate' describe an FMU" in line
+
+
+def test_a_scenario_with_a_utf8_byte_order_mark_runs(tmp_path, fmus):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + feedthrough(tmp_path, fmus).read_bytes())
+    done = run_cli(["run", str(path), "--out", str(tmp_path / "o"), "--no-plots"])
+    assert done.returncode == 0, done.stderr
+
+
+def test_an_ssp_archive_that_expands_beyond_its_limit_is_refused_before_extraction(tmp_path, monkeypatch):
+    from orchestration import ssp_import
+    from orchestration.errors import ScenarioError
+
+    bomb = tmp_path / "bomb.ssp"
+    with zipfile.ZipFile(bomb, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", "<x/>")
+        z.writestr("resources/zeros.bin", bytes(20 * 2**20))
+    assert bomb.stat().st_size < 2**20
+    monkeypatch.setattr(ssp_import, "MAX_ARCHIVE_BYTES", 10 * 2**20)
+    monkeypatch.setattr(ssp_import, "temporary_folder", lambda prefix: pytest.fail("extracted"))
+    with pytest.raises(ScenarioError, match="the archive expands to 20 MiB, more than the 10 MiB"):
+        ssp_import.import_ssp(bomb, stop=1.0)
