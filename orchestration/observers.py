@@ -378,6 +378,20 @@ def write_json(path: str | Path, data: Any) -> Path:
     return path
 
 
+SSP_EXTRACTION_PREFIX = "uuv-ssp-"
+"""The prefix of the temporary folder an ``.ssp`` archive is extracted to (``orchestration.ssp_import``)."""
+
+
+def _fmu_origin(scenario_file: str, fmu: Path) -> str:
+    """Where a run's FMU comes from: its file, or for an ``.ssp`` archive's member ``archive.ssp!/resources/X.fmu``
+    (the extracted copy is gone when the process ends)."""
+    if str(scenario_file).lower().endswith(".ssp"):
+        for parent in fmu.parents:
+            if parent.name.startswith(SSP_EXTRACTION_PREFIX):
+                return f"{scenario_file}!/{fmu.relative_to(parent).as_posix()}"
+    return str(fmu)
+
+
 def build_manifest(system: System, *, algorithm: str, step: float, status: str, wall_time: float,
                    steps_done: int, n_steps: int, fault: str | None = None,
                    files: Sequence[str] = ()) -> dict[str, Any]:
@@ -389,7 +403,7 @@ def build_manifest(system: System, *, algorithm: str, step: float, status: str, 
         spec = sc.components[name]
         itf = inst.interface
         fmus[name] = {
-            "path": str(spec.fmu), "sha256": file_sha256(spec.fmu) if spec.fmu.is_file() else None,
+            "path": _fmu_origin(sc.file, spec.fmu), "sha256": file_sha256(spec.fmu) if spec.fmu.is_file() else None,
             "guid": itf.guid, "fmi_version": itf.fmi_version, "model_name": itf.model_name,
             "generation_tool": itf.generation_tool, "step_multiple": inst.step_multiple,
             "start_values": {sv.variable.name: sv.value for sv in inst.start_values},

@@ -34,6 +34,7 @@ from xml.etree import ElementTree as ET
 from .errors import ScenarioError, ScenarioWarning, suggest
 from .interface import SSP_KIND, TEXT_VALUE, FMUInterface, load_interface, read_units
 from .names import format_name
+from .observers import SSP_EXTRACTION_PREFIX
 from .process_exit import temporary_folder
 from .scenario import Scenario, apply_overrides, parse_scenario, whole_steps
 from .ssp import FMU_MIME, NS, OSP_ANNOTATION, SSD_NAME, UUV_ANNOTATION, q
@@ -111,7 +112,7 @@ def _open(path: Path) -> tuple[Path, Path]:
                             file=str(path))
     if zipfile.is_zipfile(path):
         _check_archive_size(path)
-        tmp = temporary_folder("uuv-ssp-")
+        tmp = temporary_folder(SSP_EXTRACTION_PREFIX)
         with zipfile.ZipFile(path) as z:
             for member in z.namelist():
                 target = (tmp / member).resolve()

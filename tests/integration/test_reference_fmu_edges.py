@@ -235,3 +235,19 @@ def test_an_error_the_fmu_logs_while_its_calls_return_ok_is_reported(tmp_path, f
     assert "logged 1 error message(s) while its calls returned OK" in line and line.endswith(said)
     errors = json.loads((tmp_path / "o" / "manifest.json").read_text())["fmu_logged_errors"]
     assert errors["m"]["count"] == 1 and errors["m"]["first"].endswith(said)
+
+
+def test_the_manifest_of_an_ssp_run_names_each_fmu_inside_the_archive(tmp_path, fmus):
+    fmu = fmus[("Dahlquist", "2")]
+    path = alone(tmp_path, fmu)
+    ssp = tmp_path / "alone.ssp"
+    assert run_cli(["export-ssp", str(path), "--out", str(ssp)]).returncode == 0
+    done = run_cli(["run", str(ssp), "--out", str(tmp_path / "o"), "--no-plots"])
+    assert done.returncode == 0, done.stderr
+    (comp,) = json.loads((tmp_path / "o" / "manifest.json").read_text())["components"].values()
+    with zipfile.ZipFile(ssp) as z:
+        (member,) = [n for n in z.namelist() if n.endswith(".fmu")]
+    assert comp["path"] == f"{ssp}!/{member}"
+    from orchestration.observers import file_sha256
+
+    assert comp["sha256"] == file_sha256(fmu)  # the same bytes as the FMU exported
