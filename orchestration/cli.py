@@ -77,6 +77,14 @@ def _loop_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return {"algorithm": args.algorithm, "delay_inputs": args.delay_input, "no_feedthrough": args.no_feedthrough}
 
 
+def _assignments(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--set component.variable=value`` options; a malformed one names the scenario file and ``--set``."""
+    try:
+        return dict(parse_assignment(s) for s in args.set)
+    except ScenarioError as exc:
+        raise ScenarioError(f"--set: {exc.detail}", file=str(args.scenario), variable="--set") from exc
+
+
 def _replacements(items: Sequence[str]) -> dict[str, str]:
     out = {}
     for item in items:
@@ -143,7 +151,7 @@ def _run(args: argparse.Namespace) -> int:
 def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, rows: Any = None) -> int:
     """``run`` with its plotting process ``figures`` (None: figures drawn here, or none) and its CSV's row
     writer ``rows`` (:class:`~orchestration.results_io.RowWriter`; None: the rows written here)."""
-    sc = load_any(args.scenario, args.variant, set_values=dict(parse_assignment(s) for s in args.set),
+    sc = load_any(args.scenario, args.variant, set_values=_assignments(args),
                   replace=_replacements(args.replace), step=args.step, stop=args.stop, seed=args.seed,
                   **_loop_overrides(args))
     _isolate(sc, args.isolate, args.timeout)
@@ -392,7 +400,7 @@ def _add_export_ssp(sub: Any) -> None:
 
 
 def _export_ssp(args: argparse.Namespace) -> int:
-    sc = load_any(args.scenario, args.variant, set_values=dict(parse_assignment(s) for s in args.set),
+    sc = load_any(args.scenario, args.variant, set_values=_assignments(args),
                   step=args.step, stop=args.stop, seed=args.seed)
     out = args.out or _default_out(sc, args.variant).with_suffix(".ssp")
     from . import osp, ssp

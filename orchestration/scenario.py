@@ -87,7 +87,7 @@ import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any
 
 from .checks import check_times, is_positive_number
@@ -577,6 +577,18 @@ def _parse_metric(i: int, t: Any, file: str) -> MetricSpec:
     return MetricSpec(t["name"], kind, t["expr"], window, str(t.get("description", "")))
 
 
+def _check_distinct_files(plots: list[PlotSpec], file: str) -> None:
+    """Refuse two ``[[plots]]`` writing one file (the second would overwrite the first); names compared as the
+    output folder's file system would: ``a.png`` and ``./a.png`` are one file."""
+    seen: dict[str, int] = {}
+    for i, pl in enumerate(plots, start=1):
+        key = PurePath(pl.file).as_posix()
+        if key in seen:
+            raise ScenarioError(f"[[plots]] #{i} writes '{pl.file}', as [[plots]] #{seen[key]} does; give each figure "
+                                "a file of its own", file=file, variable="file")
+        seen[key] = i
+
+
 def _parse_plot(i: int, t: Any, file: str) -> PlotSpec:
     t = _table(t, f"[[plots]] #{i}", file)
     _check_keys(t, _PLOT_KEYS, f"[[plots]] #{i}", file)
@@ -691,6 +703,7 @@ def parse_scenario(data: Mapping[str, Any], path: Path | None = None) -> Scenari
         if names.count(n) > 1:
             raise ScenarioError(f"metric name '{n}' is used twice", file=file, variable=n)
     plots = [_parse_plot(i, t, file) for i, t in enumerate(data.get("plots", []), start=1)]
+    _check_distinct_files(plots, file)
     events = [_parse_event(i, t, file) for i, t in enumerate(data.get("events", []), start=1)]
     variants = _table(data.get("variants", {}), "[variants]", file)
     for vname, v in variants.items():

@@ -209,3 +209,11 @@ def test_an_ssp_archive_that_expands_beyond_its_limit_is_refused_before_extracti
     monkeypatch.setattr(ssp_import, "temporary_folder", lambda prefix: pytest.fail("extracted"))
     with pytest.raises(ScenarioError, match="the archive expands to 20 MiB, more than the 10 MiB"):
         ssp_import.import_ssp(bomb, stop=1.0)
+
+
+def test_two_figures_into_one_file_and_a_malformed_set_are_refused_naming_the_file(tmp_path, fmus):
+    plot = '[[plots]]\nfile = "{}"\nsignals = ["f.Float64_continuous_output"]\n'
+    path = feedthrough(tmp_path, fmus, plot.format("a.png") + plot.format("./a.png"))
+    assert "[[plots]] #2 writes './a.png', as [[plots]] #1 does" in refused(path, tmp_path)
+    line = refused(feedthrough(tmp_path, fmus), tmp_path, "--set", "f.Int32_input")
+    assert line.startswith(f"error: {tmp_path / 's.toml'}, variable '--set': --set: expected component.variable=value")
