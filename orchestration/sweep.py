@@ -780,6 +780,9 @@ def _run_sweep(spec: SweepSpec, out_dir: str | Path, stop: _Interrupts, *, sched
 
     from .outdir import claim
 
+    if scheduler is None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        # a local cluster of no worker never runs anything: the sweep waited forever
+        raise ScenarioError(f"--workers must be an integer >= 1, got {workers!r}", file=spec.file, variable="--workers")
     runs = expand_runs(spec)
     check_runs(spec, runs)
     limit = run_timeout if run_timeout is not None else spec.run_timeout

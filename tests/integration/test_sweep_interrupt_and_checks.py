@@ -171,3 +171,15 @@ def test_a_bad_sweep_file_is_one_line_and_exit_status_2_before_any_worker_starts
     assert sorted(p.name for p in tmp_path.iterdir()) == ["base.toml", "sub", "tmp"]  # no escaped_sweep folder
     assert [p.name for p in (tmp_path / "sub").iterdir()] == ["sweep.toml"]  # no results/ written
     assert list(tmp.iterdir()) == []
+
+
+def test_a_local_cluster_of_no_worker_is_refused(tmp_path: Path) -> None:
+    """``--workers 0`` waited forever for a worker."""
+    (tmp_path / "base.toml").write_text(BASE)
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(HEAD + LIST)
+    proc = run_cli(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--no-progress", "--workers", "0"], timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.splitlines() == [
+        f"error: {sweep}, variable '--workers': --workers must be an integer >= 1, got 0"]
+    assert not (tmp_path / "out").exists()
