@@ -31,8 +31,8 @@ lands then (the run went on and ended "ok"); this one always reaches the handler
 def _on_sigterm(signum: int, frame: Any) -> None:
     _RECEIVED.append(signal.SIGINT if signum == FORWARDED_SIGINT else signum)
     handler = signal.getsignal(signal.SIGINT)
-    if handler is signal.SIG_IGN:
-        return
+    # a SIGINT ignored (inherited: a command started in the background by a non-interactive shell) does not make
+    # SIGTERM and the guard's forwarded SIGINT ignored: both stop the command, as a KeyboardInterrupt
     if callable(handler) and handler not in (signal.default_int_handler, _record_sigint):
         handler(signal.SIGINT, frame)
         return

@@ -72,3 +72,16 @@ def test_a_given_signal_number_is_named_by_the_standard_library_or_by_its_number
     assert signal_name(int(signal.SIGKILL)) == "SIGKILL"
     unknown = max(int(s) for s in signal.Signals) + 1
     assert signal_name(unknown) == f"signal {unknown}"
+
+
+@pytest.mark.parametrize(("signum", "name"), [(signal.SIGTERM, "SIGTERM"), (signal.SIGUSR1, "SIGINT")])
+def test_a_sigint_inherited_ignored_does_not_make_sigterm_or_the_forwarded_sigint_ignored(signum: int,
+                                                                                         name: str) -> None:
+    """A non-interactive shell starts a background command with SIGINT ignored; SIGTERM (and the guard's
+    forwarded SIGINT, SIGUSR1) must still stop it."""
+    proc = subprocess.Popen([sys.executable, "-c", SCRIPT, "default"], stdout=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    assert proc.stdout.readline().strip() == "ready"
+    proc.send_signal(signum)
+    out, _ = proc.communicate(timeout=30)
+    assert out.strip() == f"KeyboardInterrupt {name} {130 if name == 'SIGINT' else 143}"
