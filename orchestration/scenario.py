@@ -574,7 +574,17 @@ def _parse_metric(i: int, t: Any, file: str) -> MetricSpec:
             raise ScenarioError(f"metric window must be [t_start, t_end] with t_end >= t_start, got {w!r}",
                                 file=file, variable=t["name"])
         window = (float(w[0]), float(w[1]))
-    return MetricSpec(t["name"], kind, t["expr"], window, str(t.get("description", "")))
+    return MetricSpec(t["name"], kind, t["expr"], window, _text(t, "description", f"metric '{t['name']}'", file))
+
+
+def _text(table: Mapping[str, Any], key: str, where: str, file: str, default: str = "") -> str:
+    """A text entry (a name, a description, a title): a string, or refused in one line (``name = 5`` is not a
+    name, ``title = { a = 1 }`` not a title)."""
+    value = table.get(key, default)
+    if not isinstance(value, str):
+        raise ScenarioError(f"{where}: {key} must be a string, got {type(value).__name__} {value!r}"[:200], file=file,
+                            variable=key)
+    return value
 
 
 def _check_distinct_files(plots: list[PlotSpec], file: str) -> None:
@@ -605,12 +615,13 @@ def _parse_plot(i: int, t: Any, file: str) -> PlotSpec:
         if labels and len(labels) != len(signals):
             raise ScenarioError(f"{where}: 'labels' needs one label per signal ({len(signals)})", file=file,
                                 variable="labels")
-        panels.append(PanelSpec(signals, str(pt.get("ylabel", "")), str(pt.get("title", "")), labels))
+        panels.append(PanelSpec(signals, _text(pt, "ylabel", where, file), _text(pt, "title", where, file), labels))
     if panels and "signals" in t:
         raise ScenarioError(f"[[plots]] #{i}: give 'signals' or 'panels', not both", file=file, variable="panels")
     signals = [s for p in panels for s in p.signals] if panels else _str_list(t.get("signals"),
                                                                              f"[[plots]] #{i} signals", file)
-    return PlotSpec(t["file"], signals, str(t.get("title", "")), str(t.get("ylabel", "")), panels)
+    where = f"[[plots]] #{i}"
+    return PlotSpec(t["file"], signals, _text(t, "title", where, file), _text(t, "ylabel", where, file), panels)
 
 
 def _parse_event(i: int, t: Any, file: str) -> EventSpec:
@@ -709,10 +720,10 @@ def parse_scenario(data: Mapping[str, Any], path: Path | None = None) -> Scenari
     for vname, v in variants.items():
         v = _table(v, f"[variants.{vname}]", file)
         _check_keys(v, _VARIANT_KEYS, f"[variants.{vname}]", file)
-    name = data.get("name", path.stem if path is not None else "scenario")
-    return Scenario(path=path, name=str(name), simulation=sim, components=components, connections=conns,
+    name = _text(data, "name", "the scenario", file, path.stem if path is not None else "scenario")
+    return Scenario(path=path, name=name, simulation=sim, components=components, connections=conns,
                     recording=recording, metrics=metrics, plots=plots, events=events,
-                    description=str(data.get("description", "")), variants=dict(variants))
+                    description=_text(data, "description", "the scenario", file), variants=dict(variants))
 
 
 # --------------------------------------------------------------------------- variants and overrides

@@ -217,3 +217,15 @@ def test_two_figures_into_one_file_and_a_malformed_set_are_refused_naming_the_fi
     assert "[[plots]] #2 writes './a.png', as [[plots]] #1 does" in refused(path, tmp_path)
     line = refused(feedthrough(tmp_path, fmus), tmp_path, "--set", "f.Int32_input")
     assert line.startswith(f"error: {tmp_path / 's.toml'}, variable '--set': --set: expected component.variable=value")
+
+
+@pytest.mark.parametrize(("top", "extra", "said"), [
+    ("name = 5\n", "", "the scenario: name must be a string, got int 5"),
+    ('description = ["a"]\n', "", "the scenario: description must be a string"),
+    ("", '[[plots]]\nfile = "a.png"\ntitle = { a = 1 }\nsignals = ["f.Float64_continuous_output"]\n',
+     "[[plots]] #1: title must be a string"),
+])
+def test_text_entries_of_other_types_are_refused(tmp_path, fmus, top, extra, said):
+    path = feedthrough(tmp_path, fmus, extra)
+    path.write_text(top + path.read_text())
+    assert said in refused(path, tmp_path)
