@@ -251,3 +251,21 @@ def test_the_manifest_of_an_ssp_run_names_each_fmu_inside_the_archive(tmp_path, 
     from orchestration.observers import file_sha256
 
     assert comp["sha256"] == file_sha256(fmu)  # the same bytes as the FMU exported
+
+
+@pytest.mark.parametrize(("value", "ok"), [(3.0e38, True), (-1e300, False), (1e39, False)])
+def test_a_float64_beyond_single_precision_stops_the_run_naming_the_connection(tmp_path, fmus, value, ok):
+    fmu = fmus[("Feedthrough", "3")]
+    path = write(tmp_path, f'[simulation]\nstop = 1.0\nstep = 0.1\n[components.a]\nfmu = "{fmu}"\n'
+                           f'[components.b]\nfmu = "{fmu}"\n[[connections]]\nfrom = "a.Float64_continuous_output"\n'
+                           'to = "b.Float32_continuous_input"\n'
+                           f'[[events]]\ntime = 0.5\nvariable = "a.Float64_continuous_input"\nvalue = {value!r}\n')
+    done = run_cli(["run", str(path), "--out", str(tmp_path / "o"), "--no-plots"])
+    assert "Warning" not in done.stderr and "Traceback" not in done.stderr
+    if ok:
+        assert done.returncode == 0, done.stderr
+        return
+    assert done.returncode == 1, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert (f"connection a.Float64_continuous_output -> b.Float32_continuous_input: value {value!r} is beyond "
+            "the largest Float32") in line and "at t=0.5 s" in line
