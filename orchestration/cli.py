@@ -77,17 +77,6 @@ def _loop_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return {"algorithm": args.algorithm, "delay_inputs": args.delay_input, "no_feedthrough": args.no_feedthrough}
 
 
-def _positive_int(text: str) -> int:
-    """argparse type of a count of at least 1 (``--workers``)."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return value
-
-
 def _assignments(args: argparse.Namespace) -> dict[str, Any]:
     """The ``--set component.variable=value`` options; a malformed one names the scenario file and ``--set``."""
     try:
@@ -465,7 +454,7 @@ def _add_sweep(sub: Any) -> None:
     p = sub.add_parser("sweep", help="run a parameter sweep / Monte-Carlo study on Dask")
     p.add_argument("sweep", type=Path, help="sweep TOML file")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
-    p.add_argument("--workers", type=_positive_int, default=2, help="worker processes of the local cluster (default 2)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes of the local cluster (default 2)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default results/sweeps/NAME)")
     p.add_argument("--retry-failed", action="store_true", help="run the failed runs again")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

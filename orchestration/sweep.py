@@ -304,19 +304,8 @@ def _check_sim_target(spec: ParameterSpec, target: str, where: str, file: str) -
                             target)
 
 
-def parse_sweep(data: Mapping[str, Any], path: Path | None = None) -> SweepSpec:
-    """Build a :class:`SweepSpec` from the TOML table of a sweep file (keys checked)."""
-    file = str(path) if path else "<sweep>"
-    _check_keys(data, ("sweep", "parameters"), "top level", file)
-    sw = data.get("sweep")
-    if not isinstance(sw, Mapping):
-        raise _fail("a [sweep] table is required", file, "sweep")
-    _check_keys(sw, _SWEEP_KEYS, "[sweep]", file)
-    if "scenario" not in sw:
-        raise _fail("[sweep]: 'scenario' (the base scenario file) is required", file, "scenario")
-    if not isinstance(sw["scenario"], str) or not sw["scenario"].strip():
-        raise _fail(f"[sweep]: 'scenario' must be the path of a scenario file, got {sw['scenario']!r}", file,
-                    "scenario")
+def _sweep_target(sw: Mapping[str, Any], path: Path | None, file: str) -> tuple[Path, list[str | None], str]:
+    """The ``[sweep]`` table's base scenario (resolved), its variants (None: the base) and the sweep's name."""
     base = path.parent if path else Path.cwd()
     scenario = (base / sw["scenario"]).resolve()
     if not scenario.is_file():
@@ -342,6 +331,35 @@ def parse_sweep(data: Mapping[str, Any], path: Path | None = None) -> SweepSpec:
                     f"results/sweeps/NAME; got {name!r}", file, "name")
     if len(name.encode()) > 100:
         raise _fail(f"[sweep]: 'name' must be at most 100 bytes long, got {len(name.encode())}", file, "name")
+    return scenario, variants, name
+
+
+def _check_design_size(params: Sequence[ParameterSpec], variants: Sequence[str | None], samples: int,
+                       file: str) -> None:
+    """Refuse a design of more than :data:`MAX_RUNS` runs, before anything is expanded."""
+    size = design_size(params, len(variants), samples)
+    if size > MAX_RUNS:
+        raise _fail(f"the design has {size:.4g} runs ({len(variants)} variant(s) x "
+                    + " x ".join([str(len(p.values) if p.kind == "list" else p.num) for p in params if not p.is_random]
+                                 + ([f"{samples} samples"] if any(p.is_random for p in params) else []))
+                    + f"); a sweep may have at most {MAX_RUNS} runs", file,
+                    "samples" if any(p.is_random for p in params) and samples > MAX_RUNS else "parameters")
+
+
+def parse_sweep(data: Mapping[str, Any], path: Path | None = None) -> SweepSpec:
+    """Build a :class:`SweepSpec` from the TOML table of a sweep file (keys checked)."""
+    file = str(path) if path else "<sweep>"
+    _check_keys(data, ("sweep", "parameters"), "top level", file)
+    sw = data.get("sweep")
+    if not isinstance(sw, Mapping):
+        raise _fail("a [sweep] table is required", file, "sweep")
+    _check_keys(sw, _SWEEP_KEYS, "[sweep]", file)
+    if "scenario" not in sw:
+        raise _fail("[sweep]: 'scenario' (the base scenario file) is required", file, "scenario")
+    if not isinstance(sw["scenario"], str) or not sw["scenario"].strip():
+        raise _fail(f"[sweep]: 'scenario' must be the path of a scenario file, got {sw['scenario']!r}", file,
+                    "scenario")
+    scenario, variants, name = _sweep_target(sw, path, file)
     method = sw.get("method", "lhs")
     if method not in METHODS:
         raise _fail(f"[sweep]: method must be one of {', '.join(METHODS)}, got {method!r}", file, "method",
@@ -385,13 +403,7 @@ def parse_sweep(data: Mapping[str, Any], path: Path | None = None) -> SweepSpec:
         value = sw.get(key)
         if value is not None and not is_positive_number(value):
             raise _fail(f"[sweep]: '{key}' must be a finite number > 0, got {value!r}", file, key)
-    size = design_size(params, len(variants), samples)
-    if size > MAX_RUNS:
-        raise _fail(f"the design has {size:.4g} runs ({len(variants)} variant(s) x "
-                    + " x ".join([str(len(p.values) if p.kind == "list" else p.num) for p in params if not p.is_random]
-                                 + ([f"{samples} samples"] if any(p.is_random for p in params) else []))
-                    + f"); a sweep may have at most {MAX_RUNS} runs", file,
-                    "samples" if any(p.is_random for p in params) and samples > MAX_RUNS else "parameters")
+    _check_design_size(params, variants, samples, file)
     return SweepSpec(
         path=path, name=name, scenario=scenario, variants=variants,
         parameters=params, method=method, samples=samples, seed=seed, run_seed_to=run_seed_to, metrics=metrics,

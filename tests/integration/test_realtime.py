@@ -152,7 +152,7 @@ def test_cli_real_time_option(slow_fmu, tmp_path, capsys) -> None:
     with pytest.raises(SystemExit) as exc:  # argparse: one line, status 2
         main(["run", str(_slow_scenario(tmp_path, slow_fmu, 0.0)), "--real-time", "0", "--out", str(out)])
     assert exc.value.code == 2
-    assert "the real-time factor must be a number > 0" in capsys.readouterr().err
+    assert "the real-time factor must be a number >= 1e-06" in capsys.readouterr().err
 
 
 def test_cli_warns_in_one_line_when_not_keeping_up(slow_fmu, tmp_path, capsys) -> None:

@@ -155,7 +155,7 @@ def test_start_value_checks():
     e = error(GOOD, components={"plant": {"fmu": "p.fmu", "start_values": {"m": "heavy"}}, "ctrl": {"fmu": "c.fmu"}})
     assert "does not fit the Real variable" in str(e)
     e = error(GOOD, components={"plant": {"fmu": "p.fmu", "start_values": {"x": 1.0}}, "ctrl": {"fmu": "c.fmu"}})
-    assert "cannot set a start value on a output" in str(e)
+    assert "cannot set a start value on an output" in str(e)
     e = error(GOOD, components={"plant": {"fmu": "p.fmu", "start_values": {"omega": [1, 2]}},
                                 "ctrl": {"fmu": "c.fmu"}})
     assert "has 2 elements, the FMU variable has 4" in str(e)
