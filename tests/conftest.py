@@ -317,3 +317,12 @@ def pytest_unconfigure(config: pytest.Config) -> None:
         from orchestration.process_exit import exit_process
 
         exit_process(_SESSION_STATUS[-1])
+
+
+@pytest.fixture(scope="session")
+def reference_fmu_files(request: pytest.FixtureRequest) -> dict[tuple[str, str], Path]:
+    """The Modelica Reference-FMUs for FMI 1.0, 2.0 and 3.0, compiled once (``c_fmus.reference_fmus``, kept in
+    pytest's cache): ``{(model, version): fmu}``."""
+    from c_fmus import reference_fmus
+
+    return reference_fmus(Path(request.config.cache.mkdir("reference-fmus")), versions="123")

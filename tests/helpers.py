@@ -197,3 +197,9 @@ def gain_description_fmu(path: Path, *, guid: str = "{00000000-0000-0000-0000-00
     with zipfile.ZipFile(path, "w") as z:
         z.writestr("modelDescription.xml", _GAIN_XML.format(guid=guid, output=output, low=low))
     return path
+
+
+def write_file(path: Path, text: str) -> Path:
+    """``text`` written to ``path`` (a scenario, a sweep file); returns ``path``."""
+    path.write_text(text)
+    return path

@@ -17,22 +17,19 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from c_fmus import reference_fmus
-from helpers import error_lines, read_signals, run_cli
+from helpers import error_lines, read_signals, run_cli, write_file
 
 from orchestration import cli
 
 pytestmark = pytest.mark.integration
 
 @pytest.fixture(scope="module")
-def fmus(request) -> dict[tuple[str, str], Path]:
-    return reference_fmus(Path(request.config.cache.mkdir("reference-fmus")), versions="123")
+def fmus(reference_fmu_files) -> dict[tuple[str, str], Path]:
+    return reference_fmu_files
 
 
 def write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
-    p = tmp_path / name
-    p.write_text(text)
-    return p
+    return write_file(tmp_path / name, text)
 
 
 def feedthrough(tmp_path: Path, fmus, extra: str = "", start: str = "") -> Path:

@@ -23,8 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from c_fmus import reference_fmus
-from helpers import error_lines, run_cli
+from helpers import error_lines, run_cli, write_file
 
 import orchestration
 from orchestration import fmi1_capabilities
@@ -34,14 +33,12 @@ pytestmark = pytest.mark.integration
 
 
 @pytest.fixture(scope="module")
-def fmus(request) -> dict[tuple[str, str], Path]:
-    return reference_fmus(Path(request.config.cache.mkdir("reference-fmus")), versions="123")
+def fmus(reference_fmu_files) -> dict[tuple[str, str], Path]:
+    return reference_fmu_files
 
 
 def write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
-    p = tmp_path / name
-    p.write_text(text)
-    return p
+    return write_file(tmp_path / name, text)
 
 
 def alone(tmp_path: Path, fmu: Path) -> Path:
