@@ -24,7 +24,6 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from c_fmus import reference_fmus
 
 from orchestration import load_scenario, run
 from orchestration.ssp import NS, export_ssp
@@ -96,8 +95,8 @@ to = "b.Int32_input"
 
 
 @pytest.fixture(scope="module")
-def fmus(request: pytest.FixtureRequest) -> dict[tuple[str, str], Path]:
-    return reference_fmus(Path(request.config.cache.mkdir("reference-fmus")), versions="123")
+def fmus(reference_fmu_files: dict[tuple[str, str], Path]) -> dict[tuple[str, str], Path]:
+    return reference_fmu_files
 
 
 def _schema():
