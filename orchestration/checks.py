@@ -97,7 +97,7 @@ def check_times(start: Any, stop: Any, step: Any, file: str = "<scenario>") -> N
 
 
 def check_integer_value(variable: Any, value: int, *, file: str = "<scenario>", component: str | None = None,
-                        fmi_version: str | None = None) -> int:
+                        fmi_version: str | None = None, what: str = "start value") -> int:
     """Refuse an integer start value outside the range of the variable's FMI type; returns ``value``.
 
     ``variable`` has ``name`` and ``type`` (an :class:`~orchestration.interface.Variable`). An
@@ -109,7 +109,7 @@ def check_integer_value(variable: Any, value: int, *, file: str = "<scenario>", 
     bounds = INTEGER_RANGES.get(typ)
     if bounds is not None and not bounds[0] <= value <= bounds[1]:
         c_type = {"Integer": "int32", "Enumeration": "int32"}.get(typ, typ.lower())
-        raise ScenarioError(f"start value {value} is outside the range of the {variable.type} variable "
+        raise ScenarioError(f"{what} {value} is outside the range of the {variable.type} variable "
                             f"({c_type}: {bounds[0]} to {bounds[1]}); the FMU would not receive it intact",
                             file=file, component=component, variable=variable.name)
     return value
@@ -203,7 +203,7 @@ def _num(x: float | int) -> str:
 
 
 def check_declared_range(variable: Any, value: Any, bounds: dict[str, Bound], *, file: str = "<scenario>",
-                         component: str | None = None) -> Any:
+                         component: str | None = None, what: str = "start value") -> Any:
     """Refuse a start value outside the variable's declared ``[min, max]`` (inclusive); returns ``value``.
 
     Parameters
@@ -228,17 +228,18 @@ def check_declared_range(variable: Any, value: Any, bounds: dict[str, Bound], *,
     lo = "(-inf" if low is None else f"[{_num(low)}"
     hi = "+inf)" if high is None else f"{_num(high)}]"
     unit = f" {variable.unit}" if getattr(variable, "unit", None) not in (None, "", "1") else ""
-    raise ScenarioError(f"start value {_num(value)} is outside the range the FMU declares for it: {lo}, {hi}{unit}",
+    raise ScenarioError(f"{what} {_num(value)} is outside the range the FMU declares for it: {lo}, {hi}{unit}",
                         file=file, component=component, variable=variable.name)
 
 
 def check_start_value(variable: Any, value: Any, bounds: dict[str, Bound], *, fmi_version: str | None,
-                      file: str = "<scenario>", component: str | None = None) -> Any:
+                      file: str = "<scenario>", component: str | None = None, what: str = "start value") -> Any:
     """Both start-value checks, in order: the FMI integer range (:func:`check_integer_value`, for an
-    integer variable given an int) and the declared ``[min, max]`` (:func:`check_declared_range`)."""
+    integer variable given an int) and the declared ``[min, max]`` (:func:`check_declared_range`); ``what``
+    names the value in the message (an event's value: ``"event value"``)."""
     if variable.kind == "integer" and isinstance(value, int) and not isinstance(value, bool):
-        check_integer_value(variable, value, file=file, component=component, fmi_version=fmi_version)
-    return check_declared_range(variable, value, bounds, file=file, component=component)
+        check_integer_value(variable, value, file=file, component=component, fmi_version=fmi_version, what=what)
+    return check_declared_range(variable, value, bounds, file=file, component=component, what=what)
 
 
 def recorder_bytes(n_steps: int, n_signals: int) -> int:

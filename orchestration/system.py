@@ -606,7 +606,7 @@ def _events(scenario: Scenario, interfaces: Mapping[str, FMUInterface], conns: l
             itf = interfaces[r.component]
             # the checks of a start value: the FMI type's range (no wrapped integer) and the declared bounds
             check_start_value(v, value, declared_bounds(itf), fmi_version=itf.fmi_version, file=file,
-                              component=r.component)
+                              component=r.component, what=f"[[events]] value at t = {ev.time:g} s:")
             events.append(ScheduledSet(ev.time, r, value))
     return events
 

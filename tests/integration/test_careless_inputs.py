@@ -111,7 +111,7 @@ def test_a_monstrous_metric_expression_is_refused_at_load(tmp_path, fmus, expr, 
 def test_an_event_value_the_variable_cannot_hold_is_refused_at_load(tmp_path, fmus, variable, value, said):
     event = f'[[events]]\ntime = 0.5\nvariable = "f.{variable}"\nvalue = {value!r}\n'
     line = refused(feedthrough(tmp_path, fmus, event), tmp_path)
-    assert f"component 'f', variable '{variable}'" in line and said in line
+    assert f"component 'f', variable '{variable}': [[events]] value at t = 0.5 s:" in line and said in line
 
 
 @pytest.mark.parametrize(("start", "said"), [("Enumeration_input = 99", "[1, 2]"),
