@@ -30,7 +30,7 @@ import math
 import os
 import zipfile
 from collections.abc import Iterable
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 from .errors import ScenarioError
@@ -50,6 +50,7 @@ __all__ = [
     "is_positive_number",
     "metric_window_warnings",
     "recorder_bytes",
+    "unsafe_member",
 ]
 
 INTEGER_RANGES: dict[str, tuple[int, int]] = {
@@ -314,6 +315,15 @@ def check_disk(n_steps: int, n_signals: int, folder: str | Path, *, free: int | 
     return need
 
 
+def unsafe_member(names: Iterable[str]) -> str | None:
+    """The first archive member name that is absolute or climbs out with ``..`` (a zip slip), or None."""
+    for name in names:
+        parts = PurePosixPath(name.replace("\\", "/")).parts
+        if name.startswith(("/", "\\")) or (parts and parts[0].endswith(":")) or ".." in parts:
+            return name
+    return None
+
+
 def check_fmu_archive(path: str | Path) -> None:
     """Refuse a file that is not an FMU: not a zip archive, no ``modelDescription.xml``, unreadable XML.
 
@@ -334,6 +344,9 @@ def check_fmu_archive(path: str | Path) -> None:
                 raise ScenarioError(f"corrupt FMU: archive member '{bad}' fails its checksum", file=str(p))
             if "modelDescription.xml" not in z.namelist():
                 raise ScenarioError("not an FMU: the archive has no modelDescription.xml", file=str(p))
+            if (outside := unsafe_member(z.namelist())) is not None:
+                raise ScenarioError(f"corrupt FMU: archive member '{outside}' points outside the archive (fmpy "
+                                    "refuses to extract it)", file=str(p))
             xml = z.read("modelDescription.xml")
     except (zipfile.BadZipFile, OSError, EOFError, RuntimeError) as exc:
         raise ScenarioError(f"corrupt FMU archive: {exc}", file=str(p)) from exc

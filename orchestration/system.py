@@ -312,10 +312,11 @@ def check_binaries(system: System) -> None:
 
 
 def _binary_problem(fmu: Path, itf: FMUInterface) -> str | None:
-    """Why the FMU file has no binary for this platform (None when it has one, or when its archive cannot be
-    read here: loading it then says why)."""
+    """Why the FMU file cannot be loaded here: a member outside its archive, or no binary for this platform (None
+    when neither, or when its archive cannot be read here: loading it then says why)."""
     import zipfile
 
+    from .checks import unsafe_member
     from .interface import missing_binary
 
     try:
@@ -323,6 +324,8 @@ def _binary_problem(fmu: Path, itf: FMUInterface) -> str | None:
             names = z.namelist()
     except (OSError, zipfile.BadZipFile):
         return None
+    if (outside := unsafe_member(names)) is not None:
+        return f"its archive member '{outside}' points outside the archive (fmpy refuses to extract it)"
     return missing_binary(names, itf.fmi_version, itf.model_identifier)
 
 

@@ -226,3 +226,18 @@ def test_text_entries_of_other_types_are_refused(tmp_path, fmus, top, extra, sai
     path = feedthrough(tmp_path, fmus, extra)
     path.write_text(top + path.read_text())
     assert said in refused(path, tmp_path)
+
+
+@pytest.mark.parametrize("member", ["/tmp/uuv-cosim-slip", "../../slip.txt", "resources/../../slip.txt"])
+def test_an_fmu_with_a_member_outside_its_archive_is_refused_by_validate_and_run(tmp_path, fmus, member):
+    slip = tmp_path / "Slip.fmu"
+    with zipfile.ZipFile(fmus[("Dahlquist", "2")]) as src, zipfile.ZipFile(slip, "w") as dst:
+        for item in src.infolist():
+            dst.writestr(item, src.read(item))
+        dst.writestr(member, "outside")
+    done = run_cli(["validate", str(slip)])
+    assert done.returncode == 2 and f"archive member '{member}' points outside the archive" in done.stderr
+    path = write(tmp_path, f'[simulation]\nstop = 1.0\nstep = 0.1\n[components.d]\nfmu = "{slip}"\n')
+    line = refused(path, tmp_path)
+    assert "component 'd', variable 'fmu'" in line and f"member '{member}' points outside" in line
+    assert not Path("/tmp/uuv-cosim-slip").exists()
