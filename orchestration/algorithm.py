@@ -238,7 +238,7 @@ class MasterAlgorithm:
             convert = [(j, pos[o], dtype[o], dtype[(node.name, v.name)]) for j, (v, o) in
                        enumerate(zip(node.writes, origin, strict=True)) if dtype[o] != dtype[(node.name, v.name)]]
             take = self._affine(node, self._gather(node, convert), system.connections)
-            node.take = self._range_checked(take, _narrowing(system, node.name, node.writes, origin, pos, dtype),
+            node.take = self._range_checked(take, *_narrowing(system, node.name, node.writes, origin, pos, dtype),
                                             node.inp)
             node.obj_src = [pos[src[(node.name, v.name)]] for v in node.obj_writes]
             node.has_inputs = bool(node.writes or node.obj_writes)
@@ -280,27 +280,23 @@ class MasterAlgorithm:
 
         return take_affine
 
-    def _range_checked(self, take: Callable[[], None], narrowing: Sequence[_Narrowing],
-                       node_inp: np.ndarray) -> Callable[[], None]:
-        """``take``, checking that every value a narrowing connection moves fits its input's type (an integer
-        before the take; a Float32 input, whose entry's position is ``-1 - j`` in its node's ``inp``, after)."""
-        if not narrowing:
+    def _range_checked(self, take: Callable[[], None], integers: Sequence[_IntegerCheck],
+                       singles: Sequence[_SingleCheck], inp: np.ndarray) -> Callable[[], None]:
+        """``take``, checking that every value a narrowing connection moves fits its input's type: an integer
+        (its exact source value) before the take, a Float32 (the value taken into ``inp``) after it."""
+        if not integers and not singles:
             return take
         out = self.out
 
-        integers = [n for n in narrowing if n[0] >= 0]
-        singles = [(-1 - n[0], n[4]) for n in narrowing if n[0] < 0]
-        inp = node_inp
-
         def take_checked() -> None:
-            for p, ds, lo, hi, c in integers:  # the exact source value, before the take
+            for p, ds, lo, hi, c in integers:
                 value = out.view(ds)[p].item()
                 if not lo <= value <= hi:
                     raise ConnectionRangeError(
                         f"connection {c}: value {int(value)} is outside the range of the {c.dst.variable.type} "
                         f"input ({lo} to {hi}), which would not receive it intact")
             take()
-            for j, c in singles:  # the value taken (a factor and offset applied): beyond single precision?
+            for j, c in singles:  # a factor and offset applied: beyond single precision?
                 if abs(inp[j]) > FLOAT32_MAX:
                     raise ConnectionRangeError(
                         f"connection {c}: value {float(inp[j])!r} is beyond the largest Float32 "
@@ -384,30 +380,35 @@ class MasterAlgorithm:
 
 
 class ConnectionRangeError(ValueError):
-    """A value that a connection into a narrower integer type (an Int32 output into an Int8 input) would wrap."""
+    """A value that a connection into a narrower type would not deliver intact: an Int32 output's 300 into an Int8
+    input (wrapped), a Float64 beyond single precision into a Float32 (an infinity)."""
 
 
-_Narrowing = tuple[int, np.dtype, int, int, Any]
-"""A narrowing connection's check: source position in ``out``, its dtype there, the input type's least and
-greatest values, the connection."""
+_IntegerCheck = tuple[int, np.dtype, int, int, Any]
+"""An integer connection into a narrower type: its source's position in ``out`` and dtype there, the input
+type's least and greatest values, the connection."""
+_SingleCheck = tuple[int, Any]
+"""A Float64 connection into a Float32 input: the input's position in its node's ``inp``, the connection."""
 
 
 def _narrowing(system: System, name: str, writes: Sequence[Variable], origin: Sequence[tuple[str, str]],
-               pos: Mapping[tuple[str, str], int], dtype: Mapping[tuple[str, str], np.dtype]) -> list[_Narrowing]:
-    """The checks of component ``name``'s inputs fed from an integer type with values beyond the input type's, and
-    of its Float32 inputs fed from a Float64."""
+               pos: Mapping[tuple[str, str], int], dtype: Mapping[tuple[str, str], np.dtype]
+               ) -> tuple[list[_IntegerCheck], list[_SingleCheck]]:
+    """The checks of component ``name``'s inputs fed from an integer type with values beyond the input type's,
+    and of its Float32 inputs fed from a Float64."""
     by_dst = {(c.dst.component, c.dst.variable.name): c for c in system.connections}
-    checks: list[_Narrowing] = []
+    integers: list[_IntegerCheck] = []
+    singles: list[_SingleCheck] = []
     for j, (v, o) in enumerate(zip(writes, origin, strict=True)):
         c = by_dst[(name, v.name)]
         if v.type == "Float32" and c.src.variable.type in ("Float64", "Real"):
-            checks.append((-1 - j, dtype[o], 0, 0, c))  # checked after the take, in the input's slot j
+            singles.append((j, c))
             continue
         src = integer_range(c.src.variable.type, system.instances[c.src.component].interface.fmi_version)
         dst = integer_range(v.type, system.instances[name].interface.fmi_version)
         if src is not None and dst is not None and not (dst[0] <= src[0] and src[1] <= dst[1]):
-            checks.append((pos[o], dtype[o], dst[0], dst[1], c))
-    return checks
+            integers.append((pos[o], dtype[o], dst[0], dst[1], c))
+    return integers, singles
 
 
 class GaussSeidel(MasterAlgorithm):

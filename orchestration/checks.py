@@ -37,6 +37,7 @@ from .errors import ScenarioError
 
 __all__ = [
     "INTEGER_RANGES",
+    "archive_problem",
     "available_memory",
     "check_declared_range",
     "check_disk",
@@ -60,6 +61,15 @@ INTEGER_RANGES: dict[str, tuple[int, int]] = {
 }
 """FMI integer type -> (least, greatest) value: C int (int32) for FMI 1.0/2.0 Integer and Enumeration."""
 
+FLOAT32_MAX = 3.4028234663852886e38
+"""The largest finite single-precision value: the bounds of a Float32 variable that declares none."""
+MEMORY_FRACTION = 0.8
+"""Share of the available memory a run's recorder may take."""
+
+
+_C_TYPES = {bounds: name.lower() for name, bounds in INTEGER_RANGES.items() if name.startswith(("Int", "UInt"))}
+"""(least, greatest) -> the C type of that range (``int32``, ``uint8``, ...), for messages."""
+
 
 def integer_range(fmi_type: str, fmi_version: str) -> tuple[int, int] | None:
     """The (least, greatest) value of the FMI integer type ``fmi_type`` in FMI ``fmi_version`` (an FMI 3.0
@@ -67,10 +77,6 @@ def integer_range(fmi_type: str, fmi_version: str) -> tuple[int, int] | None:
     if fmi_type == "Enumeration" and str(fmi_version).startswith("3"):
         return INTEGER_RANGES["Int64"]
     return INTEGER_RANGES.get(fmi_type)
-FLOAT32_MAX = 3.4028234663852886e38
-"""The largest finite single-precision value: the bounds of a Float32 variable that declares none."""
-MEMORY_FRACTION = 0.8
-"""Share of the available memory a run's recorder may take."""
 
 
 def is_positive_number(value: Any) -> bool:
@@ -104,12 +110,9 @@ def check_integer_value(variable: Any, value: int, *, file: str = "<scenario>", 
     ``variable`` has ``name`` and ``type`` (an :class:`~orchestration.interface.Variable`). An
     FMI 3.0 ``Enumeration`` is an Int64.
     """
-    typ = variable.type
-    if typ == "Enumeration" and fmi_version is not None and str(fmi_version).startswith("3"):
-        typ = "Int64"
-    bounds = INTEGER_RANGES.get(typ)
+    bounds = integer_range(variable.type, str(fmi_version or ""))
     if bounds is not None and not bounds[0] <= value <= bounds[1]:
-        c_type = {"Integer": "int32", "Enumeration": "int32"}.get(typ, typ.lower())
+        c_type = _C_TYPES[bounds]
         raise ScenarioError(f"{what} {value} is outside the range of the {variable.type} variable "
                             f"({c_type}: {bounds[0]} to {bounds[1]}); the FMU would not receive it intact",
                             file=file, component=component, variable=variable.name)
@@ -322,6 +325,22 @@ def unsafe_member(names: Iterable[str]) -> str | None:
         if name.startswith(("/", "\\")) or (parts and parts[0].endswith(":")) or ".." in parts:
             return name
     return None
+
+
+def archive_problem(fmu: str | Path, fmi_version: str, model_identifier: str) -> str | None:
+    """Why the FMU file cannot be loaded on this machine: an archive member outside the archive (:func:`unsafe_member`)
+    or no binary for this platform (:func:`orchestration.interface.missing_binary`); None when neither, or when the
+    archive cannot be read here (loading it then says why)."""
+    from .interface import missing_binary
+
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            names = z.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return None
+    if (outside := unsafe_member(names)) is not None:
+        return f"its archive member '{outside}' points outside the archive (fmpy refuses to extract it)"
+    return missing_binary(names, fmi_version, model_identifier)
 
 
 def check_fmu_archive(path: str | Path) -> None:

@@ -293,15 +293,10 @@ def _add_inspect(sub: Any) -> None:
 
 
 def _binary_problem(path: Path, itf: Any) -> str | None:
-    """Why the FMU cannot run here: no co-simulation interface, or no binary for this platform."""
-    import zipfile
-
-    from .interface import missing_binary
-
+    """Why the FMU cannot run here: no co-simulation interface, or what :func:`checks.archive_problem` finds."""
     if not itf.cosimulation:
         return "no co-simulation interface: the orchestrator runs co-simulation FMUs"
-    with zipfile.ZipFile(path) as z:
-        return missing_binary(z.namelist(), itf.fmi_version, itf.model_identifier)
+    return checks.archive_problem(path, itf.fmi_version, itf.model_identifier)
 
 
 def _inspect(path: Path) -> int:

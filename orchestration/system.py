@@ -33,7 +33,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from .checks import check_start_value, declared_bounds, metric_window_warnings
+from .checks import archive_problem, check_start_value, declared_bounds, metric_window_warnings
 from .errors import ScenarioError, ScenarioWarning, suggest
 from .graph import LoopBreak, break_loops, gauss_seidel_order, loop_warnings
 from .interface import FMUInterface, Variable, load_interface
@@ -306,27 +306,9 @@ def check_binaries(system: System) -> None:
     other load-time checks do not need the binaries: ``validate`` and ``export-ssp`` describe such systems)."""
     for n, inst in system.instances.items():
         fmu = system.scenario.components[n].fmu
-        if (problem := _binary_problem(fmu, inst.interface)) is not None:
+        if (problem := archive_problem(fmu, inst.interface.fmi_version, inst.interface.model_identifier)) is not None:
             raise ScenarioError(f"the FMU cannot run on this machine: {problem} ({fmu})", file=system.scenario.file,
                                 component=n, variable="fmu")
-
-
-def _binary_problem(fmu: Path, itf: FMUInterface) -> str | None:
-    """Why the FMU file cannot be loaded here: a member outside its archive, or no binary for this platform (None
-    when neither, or when its archive cannot be read here: loading it then says why)."""
-    import zipfile
-
-    from .checks import unsafe_member
-    from .interface import missing_binary
-
-    try:
-        with zipfile.ZipFile(fmu) as z:
-            names = z.namelist()
-    except (OSError, zipfile.BadZipFile):
-        return None
-    if (outside := unsafe_member(names)) is not None:
-        return f"its archive member '{outside}' points outside the archive (fmpy refuses to extract it)"
-    return missing_binary(names, itf.fmi_version, itf.model_identifier)
 
 
 def _instances(scenario: Scenario, interfaces: Mapping[str, FMUInterface], n_steps: int) -> dict[str, Instance]:
