@@ -34,7 +34,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 # compare, osp, plots, preflight, report, ssp and sweep are imported by the commands that use them (issue 13:
 # a run's start-up pays only for what it runs)
@@ -541,9 +541,45 @@ def _main_status() -> int:
         return EXIT_FAULT
 
 
+class _ReaderMayLeave:
+    """A standard stream whose reader may leave early (``uuv-cosim run ... | head -1``): the first write or flush
+    that finds the pipe closed (``BrokenPipeError``; Python ignores SIGPIPE) points the descriptor at /dev/null,
+    and the command goes on as if nothing happened: a run completes, writes its results and exits with its own
+    status. Without this the summary's next line ended a finished run as an internal error (exit 1)."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._reader_gone()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._reader_gone()
+
+    def _reader_gone(self) -> None:
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, self._stream.fileno())
+        finally:
+            os.close(null)
+        with contextlib.suppress(OSError, ValueError):
+            self._stream.flush()  # what was buffered goes to /dev/null now
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
 def _standard_descriptors() -> None:
     """Open /dev/null on any of descriptors 0-2 the command was started without (``uuv-cosim run ... >&-``), so
-    that no file the command opens later becomes its standard output and nothing it prints fails."""
+    that no file the command opens later becomes its standard output and nothing it prints fails; and let the
+    readers of standard output and error leave early (:class:`_ReaderMayLeave`)."""
     for fd in (0, 1, 2):
         try:
             os.fstat(fd)
@@ -554,6 +590,10 @@ def _standard_descriptors() -> None:
         sys.stdout = open(1, "w", closefd=False)  # noqa: SIM115 (the process's stream, never closed)
     if sys.stderr is None:
         sys.stderr = open(2, "w", closefd=False)  # noqa: SIM115
+    if not isinstance(sys.stdout, _ReaderMayLeave):
+        sys.stdout = _ReaderMayLeave(sys.stdout)
+    if not isinstance(sys.stderr, _ReaderMayLeave):
+        sys.stderr = _ReaderMayLeave(sys.stderr)
 
 
 def entry() -> None:

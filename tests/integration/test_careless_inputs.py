@@ -70,6 +70,34 @@ def test_a_run_with_its_standard_output_closed_writes_its_results(tmp_path, fmus
     assert json.loads((tmp_path / "o" / "manifest.json").read_text())["status"] == "ok"
 
 
+@pytest.mark.parametrize("streams", ["stdout", "stdout and stderr"])
+def test_a_run_whose_reader_left_completes_with_its_own_status(tmp_path, fmus, streams):
+    """``uuv-cosim run ... | head -1``: the reader of the summary has gone (every write finds the pipe closed:
+    its read end is closed here before the command starts). The run completes and exits with its own status,
+    not as an internal error (it was exit 1 after a finished run, with a manifest saying "ok")."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    err = write_end if streams == "stdout and stderr" else subprocess.PIPE
+    try:
+        ok = subprocess.run([sys.executable, "-m", "orchestration.cli", "run", str(feedthrough(tmp_path, fmus)),
+                             "--out", str(tmp_path / "o")], stdin=subprocess.DEVNULL, stdout=write_end, stderr=err,
+                            text=True, timeout=120)
+        bad = subprocess.run([sys.executable, "-m", "orchestration.cli", "run", str(tmp_path / "missing.toml")],
+                             stdin=subprocess.DEVNULL, stdout=write_end, stderr=err, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert ok.returncode == 0, ok.stderr
+    assert bad.returncode == 2, bad.stderr
+    if streams == "stdout":
+        assert "error" not in ok.stderr, ok.stderr
+        (line,) = error_lines(bad.stderr)
+        assert "missing.toml" in line
+    manifest = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    assert manifest["status"] == "ok"
+    rows = (tmp_path / "o" / "signals.csv").read_text().splitlines()[1:]
+    assert [float(r.split(",")[0]) for r in rows] == pytest.approx([k / 10 for k in range(11)])  # 1 s at 0.1 s
+
+
 @pytest.mark.parametrize("table", ['[[metrics]]\nname = "a"\nexpr = "f.String_output"\nkind = "final"\n',
                                    '[[plots]]\nfile = "a.png"\nsignals = ["f.String_output"]\n',
                                    '[[plots]]\nfile = "a.png"\nsignals = ["2 * f.Binary_output"]\n'])
