@@ -5,7 +5,7 @@ crash in native code): nothing in the process survives to say what happened. :fu
 forks before any work; the child does the work, the parent waits for it. Every FMI call of an
 in-process FMU first writes a breadcrumb (component, call, time) into memory shared with the
 parent (:func:`traced`; a few hundred ns per call), so that when the child ends abnormally (a
-signal, or an exit status that is none of the command's own: 0, 1, 2, 130, 143) the parent prints
+signal, or an exit status that is none of the command's own: 0, 1, 2, 129, 130, 143) the parent prints
 one line naming the component, the call and the time, and says to isolate the component. The
 exit status is the child's (128 + the signal number for a signal).
 
@@ -15,7 +15,7 @@ own (so that a Ctrl-C at the terminal reaches it once, through the parent) and d
 parent (``PR_SET_PDEATHSIG``). The child has :data:`GRACE_S` (``UUV_COSIM_INTERRUPT_GRACE``) after the
 first such signal to stop, and the third kills it at once (SIGKILL): the way out of an FMU hung in the
 master's process; the guard then says where the run was stuck and completes its manifest (status
-``interrupted``), and the exit status is the interrupt's (130, 143). ``UUV_COSIM_GUARD=0`` in
+``interrupted``), and the exit status is the interrupt's (130, 143, 129). ``UUV_COSIM_GUARD=0`` in
 the environment (or a platform without ``fork``) runs the work in the process itself.
 """
 
@@ -37,8 +37,8 @@ from .signals import FORWARDED_SIGINT, signal_name
 
 __all__ = ["GRACE_VARIABLE", "OWN_STATUSES", "guarding", "register_manifest", "run_guarded", "traced"]
 
-OWN_STATUSES = frozenset({0, 1, 2, 130, 143})
-"""Exit statuses the command itself uses (ok, fault, invalid, interrupted by SIGINT / SIGTERM)."""
+OWN_STATUSES = frozenset({0, 1, 2, 129, 130, 143})
+"""Exit statuses the command itself uses (ok, fault, invalid, interrupted by SIGHUP / SIGINT / SIGTERM)."""
 _CRUMB = struct.Struct("<Bd64s48s")
 """Breadcrumb: inside an FMU call (1) or not (0), time (s), component (UTF-8), call."""
 _PATH_SIZE = 4096
@@ -257,7 +257,9 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
         with contextlib.suppress(ProcessLookupError):
             os.kill(pid, FORWARDED_SIGINT if signum == signal.SIGINT else signum)
 
-    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+    # a SIGHUP inherited as ignored (nohup: the user asked the command to outlive its terminal) stays ignored
+    hangup = () if signal.getsignal(signal.SIGHUP) is signal.SIG_IGN else (signal.SIGHUP,)
+    for s in (signal.SIGINT, signal.SIGTERM, *hangup):
         signal.signal(s, forward)
     def late(signum: int, frame: Any) -> None:
         kill(f"no stop within {_grace():g} s of {signal_name(received[0])}")

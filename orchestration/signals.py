@@ -1,13 +1,14 @@
-"""SIGTERM handled like SIGINT, for every command (``run``, ``compare``, ``sweep``).
+"""SIGTERM and SIGHUP handled like SIGINT, for every command (``run``, ``compare``, ``sweep``).
 
-A batch scheduler, ``timeout`` or ``kill`` sends SIGTERM; a user at a terminal, SIGINT. The
-project treats both alike: :func:`install` (called once by the command line) sets a SIGTERM
+A batch scheduler, ``timeout`` or ``kill`` sends SIGTERM; a user at a terminal, SIGINT; a terminal
+or ssh session that closes, SIGHUP (which killed a run on the spot, its manifest left "running"). The
+project treats all three alike: :func:`install` (called once by the command line) sets a SIGTERM and SIGHUP
 handler that hands the signal to whatever handles SIGINT at that moment: the execution's handler
 (the run stops at the end of the current step, writes its partial results and cleans up), or
 Python's default one (``KeyboardInterrupt``, which every command turns into a clean stop). The
 signal received is recorded, so that messages and the exit status name it: :func:`received`,
-:func:`exit_status` (130 for SIGINT, 143 for SIGTERM: 128 + the signal number, the shell's
-convention). :data:`FORWARDED_SIGINT` (the command line's guard delivers a Ctrl-C with it) is
+:func:`exit_status` (130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP: 128 + the signal number, the
+shell's convention). :data:`FORWARDED_SIGINT` (the command line's guard delivers a Ctrl-C with it) is
 handled as SIGINT.
 """
 
@@ -45,10 +46,14 @@ def _record_sigint(signum: int, frame: Any) -> None:
 
 
 def install() -> None:
-    """Route SIGTERM to the current SIGINT handler and record SIGINT too (main thread only; idempotent)."""
+    """Route SIGTERM and SIGHUP to the current SIGINT handler and record SIGINT too (main thread only; idempotent).
+
+    A SIGHUP inherited as ignored (``nohup``) stays ignored: the user asked the command to outlive its terminal."""
     if threading.current_thread() is not threading.main_thread():
         return
     signal.signal(signal.SIGTERM, _on_sigterm)
+    if signal.getsignal(signal.SIGHUP) is not signal.SIG_IGN:
+        signal.signal(signal.SIGHUP, _on_sigterm)
     signal.signal(FORWARDED_SIGINT, _on_sigterm)
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, _record_sigint)
@@ -60,7 +65,7 @@ def note(signum: int) -> None:
 
 
 def received() -> int | None:
-    """The last SIGINT/SIGTERM received since :func:`reset` (None: none)."""
+    """The last SIGINT/SIGTERM/SIGHUP received since :func:`reset` (None: none)."""
     return _RECEIVED[-1] if _RECEIVED else None
 
 

@@ -730,7 +730,7 @@ def write_tables(rows: Sequence[Mapping[str, Any]], out_dir: Path) -> Any:
 
 
 class SweepInterrupted(KeyboardInterrupt):
-    """The sweep was stopped (SIGINT/SIGTERM); the journal holds every run finished before."""
+    """The sweep was stopped (SIGINT/SIGTERM/SIGHUP); the journal holds every run finished before."""
 
     def __init__(self, done: int, total: int, out_dir: Path) -> None:
         self.done, self.total, self.out_dir = done, total, out_dir
@@ -869,7 +869,7 @@ class _Interrupts:
     def children_ignore_sigint(self) -> Any:
         """SIGINT ignored while the local cluster starts its processes, which inherit it (no tracebacks).
 
-        Meanwhile SIGTERM and the guard's forwarded SIGINT (whose handlers would find SIGINT ignored)
+        Meanwhile SIGTERM, SIGHUP and the guard's forwarded SIGINT (whose handlers would find SIGINT ignored)
         are recorded and set ``requested``.
         """
         from .signals import FORWARDED_SIGINT
@@ -877,7 +877,7 @@ class _Interrupts:
         if signal.SIGINT not in self._old:  # not the main thread: no handler of ours, none to change
             yield
             return
-        saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, FORWARDED_SIGINT)}
+        saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP, FORWARDED_SIGINT)}
         for s, handler in saved.items():
             if callable(handler):  # installed by orchestration.signals: keep their meaning
                 signal.signal(s, self._on_deferred)

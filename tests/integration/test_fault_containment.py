@@ -278,10 +278,14 @@ def test_cli_one_interrupt_ends_a_run_hung_in_process_after_the_grace_period(
     assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
 
 
-@pytest.mark.parametrize("isolate", [pytest.param(["--isolate", "plant"], id="alone"),
-                                     pytest.param(["--isolate", "plant:w", "--isolate", "observer:w"], id="group")])
+@pytest.mark.parametrize(("isolate", "sent"), [
+    pytest.param(["--isolate", "plant"], "SIGTERM", id="alone"),
+    pytest.param(["--isolate", "plant:w", "--isolate", "observer:w"], "SIGTERM", id="group"),
+    # a terminal or ssh session that closes: SIGHUP killed the run on the spot, its manifest left "running"
+    pytest.param(["--isolate", "plant"], "SIGHUP", id="hangup")])
 def test_cli_sigterm_writes_partial_results_and_leaves_nothing(s1_file: Path, tmp_path: Path,
-                                                               tmpdir_private: Path, isolate: list[str]) -> None:
+                                                               tmpdir_private: Path, isolate: list[str],
+                                                               sent: str) -> None:
     import signal
     import time
 
@@ -298,15 +302,41 @@ def test_cli_sigterm_writes_partial_results_and_leaves_nothing(s1_file: Path, tm
             and '"running"' in manifest_file.read_text()):
         time.sleep(0.1)
     assert proc.poll() is None, proc.communicate()[1]  # still running: the signal cannot come after the end
-    proc.send_signal(signal.SIGTERM)
+    signum = getattr(signal, sent)
+    proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 143, err
-    assert len(error_lines(err)) == 1 and error_lines(err)[0].startswith("error: interrupted (SIGTERM) at t="), err
+    assert proc.returncode == 128 + signum, err
+    assert len(error_lines(err)) == 1 and error_lines(err)[0].startswith(f"error: interrupted ({sent}) at t="), err
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "interrupted"
     _, data = read_csv(out / "signals.csv")
     assert 1 < data.shape[0] < 4001 and data.shape[0] == manifest["simulation"]["steps_done"] + 1
     assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
+
+
+def test_cli_under_nohup_a_hangup_changes_nothing(s1_file: Path, tmp_path: Path, tmpdir_private: Path) -> None:
+    """``nohup uuv-cosim run ...`` (SIGHUP inherited as ignored): the guard does not take SIGHUP over, so the run
+    outlives its terminal and ends as if nothing had happened (the guard took it over, and killed the run at the
+    end of its grace period)."""
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    proc = start_cli(["run", str(s1_file), "--out", str(out), "--no-progress", "--no-plots", "--stop", "6",
+                      "--real-time", "3"], tmpdir_private, env={"UUV_COSIM_INTERRUPT_GRACE": "0.5"},
+                     preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))
+    manifest_file = out / "manifest.json"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and not (
+            manifest_file.is_file() and '"running"' in manifest_file.read_text()):
+        time.sleep(0.1)
+    assert proc.poll() is None, proc.communicate()[1]
+    proc.send_signal(signal.SIGHUP)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    manifest = json.loads(manifest_file.read_text())
+    assert manifest["status"] == "ok" and manifest["simulation"]["steps_done"] == 600
+    assert list(tmpdir_private.iterdir()) == []
 
 
 # ---------------------------------------------------------------------------------------- bad input, up front

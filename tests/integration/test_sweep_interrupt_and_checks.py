@@ -90,12 +90,14 @@ def test_a_sweep_started_with_sigint_ignored_stops_on_an_interrupt_with_its_fini
     assert latency < 30, latency
 
 
-def test_a_signal_while_the_cluster_starts_is_not_lost(tmp_path: Path, long_sweep: Path) -> None:
-    """sweep.json is written just before the local cluster starts: SIGTERM then lands while it starts (SIGINT
-    ignored for its processes, so the handler that SIGTERM is handed to was SIG_IGN) or just after."""
-    code, err, _ = _interrupt(tmp_path, long_sweep, signal.SIGTERM, inherit_ignored=False,
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_while_the_cluster_starts_is_not_lost(tmp_path: Path, long_sweep: Path, signum: int) -> None:
+    """sweep.json is written just before the local cluster starts: SIGTERM (or SIGHUP: the terminal closed) then
+    lands while it starts (SIGINT ignored for its processes, so the handler that the signal is handed to was
+    SIG_IGN) or just after."""
+    code, err, _ = _interrupt(tmp_path, long_sweep, signum, inherit_ignored=False,
                               ready=lambda out: (out / "sweep.json").is_file())
-    assert code == 143, err
+    assert code == 128 + signum, err
     assert len(_lines(tmp_path / "out" / "runs.jsonl")) < RUNS
     assert "sweep interrupted: " in err and "Traceback" not in err, err
 

@@ -38,7 +38,8 @@ def _send(mode: str, signum: int) -> str:
 
 
 @pytest.mark.parametrize(("signum", "name", "status"),
-                         [(signal.SIGINT, "SIGINT", 130), (signal.SIGTERM, "SIGTERM", 143)])
+                         [(signal.SIGINT, "SIGINT", 130), (signal.SIGTERM, "SIGTERM", 143),
+                          (signal.SIGHUP, "SIGHUP", 129)])
 def test_sigterm_and_sigint_raise_keyboard_interrupt_by_default_and_are_named(signum: int, name: str,
                                                                              status: int) -> None:
     assert _send("default", signum) == f"KeyboardInterrupt {name} {status}"
@@ -85,3 +86,15 @@ def test_a_sigint_inherited_ignored_does_not_make_sigterm_or_the_forwarded_sigin
     proc.send_signal(signum)
     out, _ = proc.communicate(timeout=30)
     assert out.strip() == f"KeyboardInterrupt {name} {130 if name == 'SIGINT' else 143}"
+
+
+def test_a_hangup_ignored_by_nohup_stays_ignored() -> None:
+    """``nohup uuv-cosim run ...``: the user asked the command to outlive its terminal; a SIGHUP then changes nothing."""
+    script = SCRIPT.replace("signals.install()", "signal.signal(signal.SIGHUP, signal.SIG_IGN)\nsignals.install()")
+    proc = subprocess.Popen([sys.executable, "-c", script, "default"], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    proc.send_signal(signal.SIGHUP)
+    proc.send_signal(signal.SIGTERM)  # and the next signal still stops it, named as itself
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0
+    assert out.strip() == "KeyboardInterrupt SIGTERM 143"
