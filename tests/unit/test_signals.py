@@ -89,7 +89,7 @@ def test_a_sigint_inherited_ignored_does_not_make_sigterm_or_the_forwarded_sigin
 
 
 def test_a_hangup_ignored_by_nohup_stays_ignored() -> None:
-    """``nohup uuv-cosim run ...``: the user asked the command to outlive its terminal; a SIGHUP then changes nothing."""
+    """``nohup uuv-cosim run ...``: the user asked the command to outlive its terminal; a SIGHUP changes nothing."""
     script = SCRIPT.replace("signals.install()", "signal.signal(signal.SIGHUP, signal.SIG_IGN)\nsignals.install()")
     proc = subprocess.Popen([sys.executable, "-c", script, "default"], stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "ready"
