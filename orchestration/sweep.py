@@ -734,8 +734,9 @@ class SweepInterrupted(KeyboardInterrupt):
 
     def __init__(self, done: int, total: int, out_dir: Path) -> None:
         self.done, self.total, self.out_dir = done, total, out_dir
-        super().__init__(f"sweep interrupted: {done} of {total} runs recorded in {out_dir / 'runs.jsonl'}; "
-                         "the same command resumes it")
+        journal = out_dir / "runs.jsonl"
+        where = f" in {journal}" if journal.is_file() else ""  # none yet: no journal file to point at
+        super().__init__(f"sweep interrupted: {done} of {total} runs recorded{where}; the same command resumes it")
 
 
 def run_sweep(
