@@ -134,6 +134,7 @@ def test_a_design_at_the_limit_is_accepted(tmp_path: Path) -> None:
 def test_an_interrupt_before_any_run_names_no_journal_that_does_not_exist(tmp_path):
     from orchestration.sweep import SweepInterrupted
 
-    assert str(SweepInterrupted(0, 5, tmp_path)) == "sweep interrupted: 0 of 5 runs recorded; the same command resumes it"
+    said = str(SweepInterrupted(0, 5, tmp_path))
+    assert said == "sweep interrupted: 0 of 5 runs recorded; the same command resumes it"
     (tmp_path / "runs.jsonl").write_text('{"run": 0}\n')
     assert f"1 of 5 runs recorded in {tmp_path / 'runs.jsonl'};" in str(SweepInterrupted(1, 5, tmp_path))
