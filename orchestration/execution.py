@@ -21,6 +21,7 @@ leaves both, up to its last second; the end of the run completes them.
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 import time as _time
 from collections.abc import Callable, Mapping, Sequence
@@ -42,7 +43,7 @@ from .scenario import Scenario
 from .slave import FMUSlave, Slave
 from .system import Instance, System, build_system
 
-__all__ = ["Execution", "RunResult", "SlaveFactory", "run"]
+__all__ = ["Execution", "RunResult", "SlaveFactory", "run", "stderr_is_terminal"]
 
 SlaveFactory = Callable[[str, Instance, Path], Slave]
 
@@ -130,6 +131,14 @@ class RunResult:
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.signals[name] if name in self.signals else self.text[name]
+
+
+def stderr_is_terminal() -> bool:
+    """Standard error is a terminal (a progress bar shown by default only there)."""
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):  # replaced by an object without it, or closed
+        return False
 
 
 class Execution:
@@ -327,8 +336,9 @@ class Execution:
                     self.figures.tick((now - t_check) * (n - k - 1) / (k + 1))
 
     def _progress(self, k: int, n: int, elapsed: float) -> None:
-        """Show (once the run is predicted to be long) and update the progress bar."""
-        long = self.progress or elapsed / max(k + 1, 1) * n > self.progress_after
+        """Show (once the run is predicted to be long, and standard error is a terminal: never carriage returns
+        into a log file or a CI log) and update the progress bar."""
+        long = self.progress or (elapsed / max(k + 1, 1) * n > self.progress_after and stderr_is_terminal())
         if self._bar is None and self.progress is not False and k and long:
             from tqdm import tqdm
             self._bar = tqdm(total=n, unit="step", desc=self.system.scenario.name, leave=False)

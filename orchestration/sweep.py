@@ -973,7 +973,10 @@ class _NoBar:
 
 
 def _progress(total: int, enabled: bool, name: str) -> Any:
-    if not enabled:
+    """The sweep's progress bar: on a terminal only (never carriage returns into a log file or a CI log)."""
+    from .execution import stderr_is_terminal
+
+    if not enabled or not stderr_is_terminal():
         return _NoBar()
     from tqdm import tqdm
 

@@ -182,3 +182,15 @@ def test_long_runs_stream_with_bounded_memory_and_equal_results(tmp_path):
     assert a.metrics.keys() == b.metrics.keys()
     assert (tmp_path / "memory" / "signals.csv").read_bytes() == (tmp_path / "stream" / "signals.csv").read_bytes()
     assert not list((tmp_path / "stream").glob("*.partial"))
+
+
+def test_progress_bar_by_default_only_on_a_terminal(capsys, monkeypatch):
+    """A run predicted long shows its bar on a terminal only: never carriage returns into a log or a CI log."""
+    from orchestration import execution
+
+    system, kinds = build({"src": ("src", {}, 1)}, [], stop=20.0)  # 200 steps
+    Execution(system, slave_factory=factory_for(kinds, {}), progress=None, progress_after=0.0).run()
+    assert "step" not in capsys.readouterr().err  # capsys: not a terminal
+    monkeypatch.setattr(execution, "stderr_is_terminal", lambda: True)
+    Execution(system, slave_factory=factory_for(kinds, {}), progress=None, progress_after=0.0).run()
+    assert "200" in capsys.readouterr().err
