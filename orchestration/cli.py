@@ -39,7 +39,7 @@ from typing import Any, TextIO
 # compare, osp, plots, preflight, report, ssp and sweep are imported by the commands that use them (issue 13:
 # a run's start-up pays only for what it runs)
 from . import checks, guard, isolation, observers, outdir, plot_worker, realtime, signals
-from .errors import ScenarioError, ScenarioWarning
+from .errors import ScenarioError, ScenarioWarning, printable, terminal_safe
 from .interface import binary_name, load_interface
 from .names import compress_names
 from .process_exit import exit_process
@@ -194,7 +194,8 @@ def _warn_logged_errors(result: Any) -> None:
         return  # the fault's message quotes the FMU's log
     for name, errors in result.manifest.get("fmu_logged_errors", {}).items():
         print(f"warning: component '{name}': its FMU logged {errors['count']} error message(s) while its calls "
-              f"returned OK (manifest.json, fmu_logged_errors); the first: {errors['first']}", file=sys.stderr)
+              f"returned OK (manifest.json, fmu_logged_errors); the first: {printable(errors['first'])}",
+              file=sys.stderr)
 
 
 def _report_written(result: Any, path: Path) -> str | None:
@@ -367,7 +368,7 @@ def _validate(path: Path, variant: str | None, strict: bool = False, **overrides
         warnings.simplefilter("ignore", ScenarioWarning)
         system = build_system(sc, emit_warnings=False)
     for w in system.warnings:
-        print(f"warning: {w}")
+        print(f"warning: {printable(w)}")
     print(f"{sc.file}: OK: {len(system.instances)} components, {len(system.connections)} scalar connections, "
           f"{len(system.recorded)} recorded signals")
     print(f"  algorithm {system.algorithm}; Gauss-Seidel order: {' -> '.join(system.order)}")
@@ -545,14 +546,15 @@ class _ReaderMayLeave:
     """A standard stream whose reader may leave early (``uuv-cosim run ... | head -1``): the first write or flush
     that finds the pipe closed (``BrokenPipeError``; Python ignores SIGPIPE) points the descriptor at /dev/null,
     and the command goes on as if nothing happened: a run completes, writes its results and exits with its own
-    status. Without this the summary's next line ended a finished run as an internal error (exit 1)."""
+    status. Without this the summary's next line ended a finished run as an internal error (exit 1). What it
+    writes is :func:`~orchestration.errors.terminal_safe` (an FMU's text cannot drive the terminal)."""
 
     def __init__(self, stream: TextIO) -> None:
         self._stream = stream
 
     def write(self, text: str) -> int:
         try:
-            return self._stream.write(text)
+            return self._stream.write(terminal_safe(text))
         except BrokenPipeError:
             self._reader_gone()
             return len(text)

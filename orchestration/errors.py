@@ -31,7 +31,9 @@ __all__ = [
     "SimulationFault",
     "SimulationInterrupted",
     "fmu_reason",
+    "printable",
     "suggest",
+    "terminal_safe",
 ]
 
 
@@ -59,6 +61,28 @@ def suggest(name: str, candidates: Iterable[str], n: int = 3) -> list[str]:
         low = name.lower().split("[")[0]
         close = [c for c in pool if low and (c.lower().startswith(low) or low.startswith(c.lower()))][:n]
     return close
+
+
+_INVISIBLE = {*range(0x20), 0x7F, *range(0x80, 0xA0), *range(0x202A, 0x202F), *range(0x2066, 0x206A)}
+_ESCAPES = {c: ascii(chr(c))[1:-1] for c in _INVISIBLE}  # '\\n', '\\x1b', '\\u202e'
+
+
+def printable(text: str) -> str:
+    """``text`` with control characters written as escapes (``\\n``, ``\\x1b``; also the bidirectional overrides):
+    a name or an FMU's message with a newline or a terminal escape sequence in it (from a scenario, an SSP, a
+    modelDescription.xml, an FMU's log) can neither split a message's line nor drive the user's terminal."""
+    return text.translate(_ESCAPES) if any(ord(c) in _INVISIBLE for c in text) else text
+
+
+_LAYOUT = (0x09, 0x0A, 0x0D)  # tab, newline, carriage return: the layout of text written to a terminal
+_TERMINAL_ESCAPES = {c: e for c, e in _ESCAPES.items() if c not in _LAYOUT}
+
+
+def terminal_safe(text: str) -> str:
+    """``text`` with every control character but tab, newline and carriage return escaped (as :func:`printable`):
+    what the command line writes (:class:`orchestration.cli`'s standard streams), so that no FMU's names,
+    descriptions or messages drive the user's terminal (colours, cursor moves, a cleared screen, a title)."""
+    return text.translate(_TERMINAL_ESCAPES) if any(ord(c) in _TERMINAL_ESCAPES for c in text) else text
 
 
 class ScenarioError(ValueError):
@@ -105,7 +129,7 @@ class ScenarioError(ValueError):
         text = (": ".join([", ".join(where), self.detail])) if where else self.detail
         if self.suggestions:
             text += "; did you mean " + " or ".join(f"'{s}'" for s in self.suggestions) + "?"
-        return text
+        return printable(text)  # one line, whatever the names in it hold
 
 
 class ScenarioWarning(UserWarning):
@@ -126,7 +150,8 @@ class SimulationFault(RuntimeError):  # noqa: N818 (the name of the role, as in 
     def __init__(self, message: str, *, component: str | None = None, time: float | None = None) -> None:
         self.component = component
         self.time = time
-        super().__init__(message)
+        # the message's own lines kept (an FMU's log follows the first), every other control character escaped
+        super().__init__("\n".join(printable(line) for line in message.split("\n")))
 
 
 class FMUCallError(SimulationFault):
@@ -162,12 +187,12 @@ class FMUCallError(SimulationFault):
         own = fmu_reason(self.log) if reason is None and status is not None else None
         self.fmu_message = own
         """The FMU's own explanation (:func:`fmu_reason`), or None."""
-        msg = f"component '{component}': {call} {what}{when}"
+        msg = printable(f"component '{component}': {call} {what}{when}")
         if own is not None:
             # the FMU's words first ("parameter 'm' must be > 0"), then the call that failed, as without them
-            msg = f"component '{component}': {own}\n{msg}"
-        if self.log:
-            msg += "\nFMU log (most recent last):\n  " + "\n  ".join(self.log[-10:])
+            msg = printable(f"component '{component}': {own}") + f"\n{msg}"
+        if self.log:  # one line per message, each escaped (an FMU's message may hold newlines or escapes)
+            msg += "\nFMU log (most recent last):\n  " + "\n  ".join(printable(m) for m in self.log[-10:])
         else:
             msg += "\nFMU log: (no messages)"
         super().__init__(msg, component=component, time=time)

@@ -167,14 +167,14 @@ def factor_argument(text: str) -> float:
 def warnings_as_lines() -> Iterator[None]:
     """Within: each :class:`RealTimeWarning` and :class:`~orchestration.errors.ScenarioWarning` is printed
     at once to stderr as one ``warning: ...`` line (the command line's form; no source line of ours)."""
-    from .errors import ScenarioWarning
+    from .errors import ScenarioWarning, printable
 
     previous = warnings.showwarning
 
     def show(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
              line: Any = None) -> None:
         if issubclass(category, RealTimeWarning | ScenarioWarning):
-            print(f"warning: {message}", file=sys.stderr, flush=True)
+            print(f"warning: {printable(str(message))}", file=sys.stderr, flush=True)
         else:
             previous(message, category, filename, lineno, file, line)
 

@@ -91,7 +91,7 @@ from pathlib import Path, PurePath
 from typing import Any
 
 from .checks import check_times, is_positive_number
-from .errors import ScenarioError, suggest
+from .errors import ScenarioError, printable, suggest
 from .names import split_name, split_text
 from .outdir import check_file_name
 
@@ -641,6 +641,9 @@ def _check_component_name(name: str, file: str) -> None:
     if not name.strip() or name != name.strip():
         raise ScenarioError("a component name must not be empty or start or end with a space", file=file,
                             component=repr(name))
+    if printable(name) != name:
+        raise ScenarioError("a component name must not hold control characters (it is printed in results' headers "
+                            "and in messages)", file=file, component=name)
     if '"' in name and "'" in name:
         raise ScenarioError("a component name cannot hold both quote characters (it could not be quoted in "
                             "'component.variable' names)", file=file, component=name)

@@ -70,6 +70,39 @@ def test_a_run_with_its_standard_output_closed_writes_its_results(tmp_path, fmus
     assert json.loads((tmp_path / "o" / "manifest.json").read_text())["status"] == "ok"
 
 
+@pytest.mark.parametrize(("table", "said"), [
+    # a component named with a newline: the message split over two lines, and the results' header with it
+    ('[components."a\\nb"]\nfmu = "{fmu}"\n', "component 'a\\nb': a component name must not hold control characters"),
+    # a terminal escape (clear the screen) in a variable name: echoed raw, it drove the user's terminal
+    ('[components.d]\nfmu = "{fmu}"\nstart_values = {{ "k\\u001b[2J" = 1.0 }}\n',
+     "component 'd', variable 'k\\x1b[2J': start_values: component 'd' (Dahlquist) has no variable 'k\\x1b[2J'"),
+])
+def test_control_characters_in_names_are_escaped_in_the_one_line(tmp_path, fmus, table, said):
+    path = write(tmp_path, "[simulation]\nstop = 1.0\nstep = 0.1\n" + table.format(fmu=fmus[("Dahlquist", "2")]))
+    line = refused(path, tmp_path)
+    assert said in line, line
+    assert "\x1b" not in line
+
+
+def test_an_fmus_text_cannot_drive_the_terminal(tmp_path, fmus):
+    """XML allows the bidirectional override U+202E (and newlines) in a modelDescription's names and descriptions:
+    what the command line prints of them is escaped, newlines apart (inspect's table keeps its layout)."""
+    hostile = tmp_path / "Hostile.fmu"
+    with zipfile.ZipFile(fmus[("Dahlquist", "2")]) as src, zipfile.ZipFile(hostile, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'name="k"', 'name="k\u202eevil"'.encode())
+            dst.writestr(item, data)
+    done = run_cli(["inspect", str(hostile)])
+    assert done.returncode == 0, done.stderr
+    assert "k\\u202eevil" in done.stdout and "\u202e" not in done.stdout
+    path = write(tmp_path, f'[simulation]\nstop = 1.0\nstep = 0.1\n[components.d]\nfmu = "{hostile}"\n'
+                           'start_values = { kevil = 1.0 }\n')
+    line = refused(path, tmp_path)
+    assert "did you mean 'k\\u202eevil'" in line and "\u202e" not in line
+
+
 @pytest.mark.parametrize("streams", ["stdout", "stdout and stderr"])
 def test_a_run_whose_reader_left_completes_with_its_own_status(tmp_path, fmus, streams):
     """``uuv-cosim run ... | head -1``: the reader of the summary has gone (every write finds the pipe closed:

@@ -48,3 +48,25 @@ def test_without_an_fmu_explanation_the_call_stays_the_first_line() -> None:
                        reason="crashed the process hosting the FMU (signal 11, SIGSEGV)")
     assert str(err).splitlines()[0] == ("component 'c': fmi2DoStep crashed the process hosting the FMU (signal 11, "
                                         "SIGSEGV) at t=1 s")
+
+
+def test_control_characters_are_escaped_in_every_message() -> None:
+    """A name or an FMU message with a newline or a terminal escape cannot split a message's line or drive the
+    terminal: the escapes are Python's own (``ascii``), so the text stays readable and unambiguous."""
+    from orchestration.errors import ScenarioError, SimulationFault, printable, terminal_safe
+
+    hostile = "kind\x1b[2J\nx\u202e\x7f\x85"
+    assert printable(hostile) == "kind\\x1b[2J\\nx\\u202e\\x7f\\x85"
+    assert terminal_safe("a\tb\r\n" + hostile) == "a\tb\r\nkind\\x1b[2J\nx\\u202e\\x7f\\x85"
+    assert printable("véhicule 水下 ok") == "véhicule 水下 ok"  # printable text is left alone
+    err = ScenarioError("has no variable 'v\n'", file="s.toml", component="c\x1b", variable="v\n",
+                        suggestions=["w\r"])
+    assert str(err) == "s.toml, component 'c\\x1b', variable 'v\\n': has no variable 'v\\n'; did you mean 'w\\r'?"
+    assert str(SimulationFault("line one \x1b[31m\nline two\x07")) == "line one \\x1b[31m\nline two\\x07"
+    fault = FMUCallError(component="c", call="fmi2DoStep", time=1.0, status=3,
+                         log=["[ERROR] logStatusError bad \x1b]0;title\x07 thing\nsecond line"])
+    first, second, *rest = str(fault).split("\n")
+    assert first == "component 'c': bad \\x1b]0;title\\x07 thing"  # the first line of the FMU's message
+    assert second == "component 'c': fmi2DoStep returned status 3 (error) at t=1 s"
+    assert rest == ["FMU log (most recent last):",
+                    "  [ERROR] logStatusError bad \\x1b]0;title\\x07 thing\\nsecond line"]
