@@ -33,6 +33,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from .process_exit import end_process_group
 from .signals import FORWARDED_SIGINT, signal_name
 
 __all__ = ["GRACE_VARIABLE", "OWN_STATUSES", "guarding", "register_manifest", "run_guarded", "traced"]
@@ -267,10 +268,12 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
     signal.signal(signal.SIGALRM, late)
     while True:
         try:
-            _, st = os.waitpid(pid, 0)
+            os.waitid(os.P_PID, pid, os.WEXITED | os.WNOWAIT)  # ended, not yet reaped: its pid is still its own
             break
         except InterruptedError:
             continue
+    end_process_group(pid)  # what an in-process FMU started and left running (the work led its process group)
+    _, st = os.waitpid(pid, 0)
     signal.setitimer(signal.ITIMER_REAL, 0)
     code = os.waitstatus_to_exitcode(st)
     shutil.rmtree(tmp, ignore_errors=True)

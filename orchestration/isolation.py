@@ -120,6 +120,7 @@ from .isolation_worker import (
 )
 from .placement import GROUP as _GROUP
 from .placement import PLACEMENT_VARIABLE, environment_choice
+from .process_exit import end_process_group
 from .scenario import ISOLATION_MODES
 from .signals import signal_name
 from .system import FMUInterface, StartValue, Variable
@@ -255,15 +256,20 @@ class _ForkedProcess:
         self.returncode: int | None = None
 
     def poll(self) -> int | None:
-        """The exit code (negative: the signal) once the process has ended, else None."""
+        """The exit code (negative: the signal) once the process has ended, else None.
+
+        A process the worker's FMU started and left running (a tool's helper: in the worker's session and process
+        group) is killed when the worker ends (:func:`orchestration.process_exit.end_process_group`)."""
         if self.returncode is None:
             try:
-                pid, status = os.waitpid(self.pid, os.WNOHANG)
+                if os.waitid(os.P_PID, self.pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is None:
+                    return None
+                end_process_group(self.pid)
+                _, status = os.waitpid(self.pid, 0)
             except ChildProcessError:  # reaped by someone else: its status is lost
                 self.returncode = 0
                 return 0
-            if pid:
-                self.returncode = os.waitstatus_to_exitcode(status)
+            self.returncode = os.waitstatus_to_exitcode(status)
         return self.returncode
 
     def wait(self, timeout: float | None = None) -> int:

@@ -20,13 +20,15 @@ import atexit
 import contextlib
 import os
 import shutil
+import signal
 import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import NoReturn
 
-__all__ = ["DEFECT", "exit_process", "hard_exit_needed", "register_cleanup", "run_cleanups", "temporary_folder"]
+__all__ = ["DEFECT", "end_process_group", "exit_process", "hard_exit_needed", "register_cleanup", "run_cleanups",
+           "temporary_folder"]
 
 DEFECT = ("pythonfmu <= 0.7.0: PySlaveInstance releases one reference too many when a slave call raises; "
           "the interpreter's finalisation can then abort the process")
@@ -58,6 +60,14 @@ def temporary_folder(prefix: str) -> Path:
     path = Path(tempfile.mkdtemp(prefix=prefix))
     register_cleanup(lambda: shutil.rmtree(path, ignore_errors=True))
     return path
+
+
+def end_process_group(leader: int) -> None:
+    """SIGKILL what is left of the process group of ``leader``, a child that has ended but is not yet reaped (its pid
+    cannot be anyone else's yet): the processes an FMU started and left running (a tool's helper, which would
+    also hold the command's output pipe open), a run's or a worker's. Nothing happens when none is left."""
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(leader, signal.SIGKILL)
 
 
 def _pythonfmu_version() -> tuple[int, ...] | None:

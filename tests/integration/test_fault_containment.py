@@ -191,6 +191,16 @@ ALONE_OR_IN_A_GROUP = [pytest.param(["--isolate", "controller"], id="alone"),
                        pytest.param(["--isolate", "controller:w", "--isolate", "observer:w"], id="group")]
 
 
+@pytest.mark.parametrize("isolate", [pytest.param([], id="in-process"), *ALONE_OR_IN_A_GROUP])
+def test_cli_a_helper_process_an_fmu_left_running_is_ended_with_the_run(
+        s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path, isolate: list[str]) -> None:
+    """An FMU that starts a helper process (as FMUs wrapping a tool do) and never ends it: the run ends it, with the
+    FMU's worker (isolated) or with the run's own process (in-process, the command line's guard)."""
+    done = run_cli([*_fault_args(s1_file, fault_controller, "spawn", tmp_path / "out"), *isolate], tmpdir_private)
+    assert done.returncode == 0, done.stderr
+    assert processes_with(str(tmpdir_private)) == [] and list(tmpdir_private.iterdir()) == []
+
+
 @pytest.mark.parametrize("isolate", ALONE_OR_IN_A_GROUP)
 @pytest.mark.parametrize("fault", ["exit", "signal", "hang"])
 def test_cli_isolated_process_faults_end_with_a_message_partial_results_and_nothing_left(

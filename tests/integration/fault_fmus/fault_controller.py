@@ -27,7 +27,7 @@ from pythonfmu.enums import Fmi2Status
 INPUTS = [("xhat", 12, "estimated state"), ("dhat", 6, "estimated lumped disturbance"),
           ("ref_pos", 4, "reference position and yaw"), ("ref_vel", 4, "reference velocity"),
           ("ref_acc", 4, "reference acceleration")]
-FAULTS = ("none", "discard", "raise", "nan", "exit", "signal", "hang")
+FAULTS = ("none", "discard", "raise", "nan", "exit", "signal", "hang", "spawn")
 
 
 class FaultController(Fmi2Slave):
@@ -46,7 +46,8 @@ class FaultController(Fmi2Slave):
         self.iterations = 0
         self.status = 0
         self.register_variable(String("fault", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                                      description="none, discard, raise, nan, exit, signal or hang"))
+                                      description="none, discard, raise, nan, exit, signal, hang or spawn "
+                                                  "(a helper process left running, the FMU going on)"))
         self.register_variable(Real("fail_time", causality=Fmi2Causality.parameter,
                                     variability=Fmi2Variability.fixed, description="failure time, s"))
         self.register_variable(Integer("exit_status", causality=Fmi2Causality.parameter,
@@ -82,6 +83,13 @@ class FaultController(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if self.fault == "none" or current_time + step_size <= self.fail_time + 1e-12:
             self._omega = [self.hover] * 4
+            return True
+        if self.fault == "spawn":  # as an FMU wrapping a tool starts its helper process, and never ends it
+            if not getattr(self, "_helper", None):
+                import subprocess
+
+                self._helper = subprocess.Popen(["sleep", "300"], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                                stderr=subprocess.DEVNULL)
             return True
         self.log(f"fault_controller: injected fault '{self.fault}' in the step from t={current_time:g} s",
                  Fmi2Status.error)
