@@ -609,9 +609,29 @@ def entry() -> None:
     _standard_descriptors()
     status = EXIT_INVALID
     try:
-        status = guard.run_guarded(_main_status, exit_process)
+        problem = _startup_problem()
+        if problem is not None:
+            print(f"error: {problem}", file=sys.stderr)
+        else:
+            status = guard.run_guarded(_main_status, exit_process)
     finally:
         exit_process(status, hosted_fmus=not guard.guarding())
+
+
+def _startup_problem() -> str | None:
+    """What stops every command before it starts, in one line: the current directory deleted (fmpy and relative
+    paths need it: every FMU then failed to load, naming no file), a project switch in the environment with a
+    value not one of its own (:func:`orchestration.guard.check_environment`)."""
+    try:
+        os.getcwd()
+    except OSError as exc:
+        return (f"the current directory cannot be used ({os.strerror(exc.errno or 0)}: deleted while the shell was "
+                "in it?); change to another directory")
+    try:
+        guard.check_environment()
+    except ScenarioError as exc:
+        return str(exc)
+    return None
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ the environment (or a platform without ``fork``) runs the work in the process it
 from __future__ import annotations
 
 import contextlib
+import math
 import mmap
 import os
 import shutil
@@ -36,10 +37,11 @@ from typing import Any
 from .process_exit import end_process_group
 from .signals import FORWARDED_SIGINT, signal_name
 
-__all__ = ["GRACE_VARIABLE", "OWN_STATUSES", "guarding", "register_manifest", "run_guarded", "traced"]
+__all__ = ["GRACE_VARIABLE", "GUARD_VARIABLE", "OWN_STATUSES", "check_environment", "guarding", "register_manifest",
+           "run_guarded", "traced"]
 
-OWN_STATUSES = frozenset({0, 1, 2, 129, 130, 143})
-"""Exit statuses the command itself uses (ok, fault, invalid, interrupted by SIGHUP / SIGINT / SIGTERM)."""
+OWN_STATUSES = frozenset({0, 1, 2, 129, 130, 143, 152})
+"""Exit statuses the command itself uses (ok, fault, invalid, interrupted by SIGHUP / SIGINT / SIGTERM / SIGXCPU)."""
 _CRUMB = struct.Struct("<Bd64s48s")
 """Breadcrumb: inside an FMU call (1) or not (0), time (s), component (UTF-8), call."""
 _PATH_SIZE = 4096
@@ -76,11 +78,37 @@ def _registered_manifest(shared: mmap.mmap) -> Path | None:
 
 
 def _grace() -> float:
+    """s of :data:`GRACE_VARIABLE` (checked by :func:`check_environment`), or :data:`GRACE_S`."""
     try:
-        value = float(os.environ.get(GRACE_VARIABLE, GRACE_S))
+        value = float(os.environ.get(GRACE_VARIABLE) or GRACE_S)
     except ValueError:
         return GRACE_S
-    return value if value > 0 else GRACE_S
+    return value if 0 < value < 1e6 else GRACE_S
+
+
+GUARD_VARIABLE = "UUV_COSIM_GUARD"
+"""``0``: no guard (the work runs in the command's process); unset, empty or ``1``: the guard."""
+
+
+def check_environment() -> None:
+    """Refuse a value of :data:`GRACE_VARIABLE` or :data:`GUARD_VARIABLE` that is not one of theirs (ScenarioError,
+    naming the variable), before any work: ``inf`` made the guard's timer raise in its signal handler (a run
+    that died silently at the first Ctrl-C), and ``abc`` or ``-1`` silently meant the default."""
+    from .errors import ScenarioError
+
+    grace = os.environ.get(GRACE_VARIABLE, "").strip()
+    if grace:
+        try:
+            value = float(grace)
+        except ValueError:
+            value = math.nan
+        if not 0 < value < 1e6:
+            raise ScenarioError(f"environment variable set to {grace!r}; expected a number of seconds > 0 and "
+                                "< 1e6", variable=GRACE_VARIABLE)
+    guard = os.environ.get(GUARD_VARIABLE, "").strip()
+    if guard not in ("", "0", "1"):
+        raise ScenarioError(f"environment variable set to {guard!r}; expected 0 (no guard) or 1",
+                            variable=GUARD_VARIABLE)
 
 
 def _leave() -> None:
@@ -210,7 +238,7 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
     ``UUV_COSIM_GUARD=0``, ``work`` runs here and its status is returned.
     """
     global _SHARED, _GUARDING
-    if not hasattr(os, "fork") or os.environ.get("UUV_COSIM_GUARD") == "0":
+    if not hasattr(os, "fork") or os.environ.get(GUARD_VARIABLE, "").strip() == "0":
         return work()
     shared = mmap.mmap(-1, _CRUMB.size + _PATH_SIZE)  # anonymous and shared: the child's writes are seen here
     # the child's temporary files (FMU extractions) go to a folder of its own, removed however it ends
@@ -260,7 +288,7 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
 
     # a SIGHUP inherited as ignored (nohup: the user asked the command to outlive its terminal) stays ignored
     hangup = () if signal.getsignal(signal.SIGHUP) is signal.SIG_IGN else (signal.SIGHUP,)
-    for s in (signal.SIGINT, signal.SIGTERM, *hangup):
+    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGXCPU, *hangup):
         signal.signal(s, forward)
     def late(signum: int, frame: Any) -> None:
         kill(f"no stop within {_grace():g} s of {signal_name(received[0])}")

@@ -1,14 +1,15 @@
-"""SIGTERM and SIGHUP handled like SIGINT, for every command (``run``, ``compare``, ``sweep``).
+"""SIGTERM, SIGHUP and SIGXCPU handled like SIGINT, for every command (``run``, ``compare``, ``sweep``).
 
 A batch scheduler, ``timeout`` or ``kill`` sends SIGTERM; a user at a terminal, SIGINT; a terminal
-or ssh session that closes, SIGHUP (which killed a run on the spot, its manifest left "running"). The
-project treats all three alike: :func:`install` (called once by the command line) sets a SIGTERM and SIGHUP
-handler that hands the signal to whatever handles SIGINT at that moment: the execution's handler
-(the run stops at the end of the current step, writes its partial results and cleans up), or
-Python's default one (``KeyboardInterrupt``, which every command turns into a clean stop). The
-signal received is recorded, so that messages and the exit status name it: :func:`received`,
-:func:`exit_status` (130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP: 128 + the signal number, the
-shell's convention). :data:`FORWARDED_SIGINT` (the command line's guard delivers a Ctrl-C with it) is
+or ssh session that closes, SIGHUP (which killed a run on the spot, its manifest left "running"); a
+soft CPU-time limit reached (``ulimit -t``, a scheduler's), SIGXCPU. The project treats them alike:
+:func:`install` (called once by the command line) sets a SIGTERM, SIGHUP and SIGXCPU handler that
+hands the signal to whatever handles SIGINT at that moment: the execution's handler (the run stops
+at the end of the current step, writes its partial results and cleans up), or Python's default one
+(``KeyboardInterrupt``, which every command turns into a clean stop). The signal received is
+recorded, so that messages and the exit status name it: :func:`received`, :func:`exit_status` (130
+for SIGINT, 143 for SIGTERM, 129 for SIGHUP, 152 for SIGXCPU: 128 + the signal number, the shell's
+convention). :data:`FORWARDED_SIGINT` (the command line's guard delivers a Ctrl-C with it) is
 handled as SIGINT.
 """
 
@@ -52,6 +53,7 @@ def install() -> None:
     if threading.current_thread() is not threading.main_thread():
         return
     signal.signal(signal.SIGTERM, _on_sigterm)
+    signal.signal(signal.SIGXCPU, _on_sigterm)  # the soft CPU-time limit reached (ulimit -t, a batch scheduler's)
     if signal.getsignal(signal.SIGHUP) is not signal.SIG_IGN:
         signal.signal(signal.SIGHUP, _on_sigterm)
     signal.signal(FORWARDED_SIGINT, _on_sigterm)

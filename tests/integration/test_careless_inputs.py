@@ -103,6 +103,37 @@ def test_an_fmus_text_cannot_drive_the_terminal(tmp_path, fmus):
     assert "did you mean 'k\\u202eevil'" in line and "\u202e" not in line
 
 
+@pytest.mark.parametrize(("env", "said"), [
+    # inf made the guard's timer raise in its signal handler: the run died silently at the first Ctrl-C
+    ({"UUV_COSIM_INTERRUPT_GRACE": "inf"}, "variable 'UUV_COSIM_INTERRUPT_GRACE': environment variable set to 'inf'"),
+    ({"UUV_COSIM_INTERRUPT_GRACE": "-1"}, "expected a number of seconds > 0"),  # silently the default, before
+    ({"UUV_COSIM_GUARD": "maybe"}, "variable 'UUV_COSIM_GUARD': environment variable set to 'maybe'"),
+])
+def test_a_bad_switch_in_the_environment_is_refused_before_anything(tmp_path, fmus, env, said):
+    done = run_cli(["run", str(feedthrough(tmp_path, fmus)), "--out", str(tmp_path / "o")], env=env)
+    assert done.returncode == 2, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert said in line, line
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_deleted_current_directory_is_named(tmp_path, fmus):
+    """fmpy needs the current directory: every FMU failed to load, naming no file (and a relative --out was an
+    internal error)."""
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    path = feedthrough(tmp_path, fmus)
+
+    def leave_it_deleted() -> None:
+        os.chdir(gone)
+        os.rmdir(gone)
+
+    done = run_cli(["run", str(path), "--out", str(tmp_path / "o")], preexec_fn=leave_it_deleted)
+    assert done.returncode == 2, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert line.startswith("error: the current directory cannot be used") and "change to another" in line
+
+
 @pytest.mark.parametrize("streams", ["stdout", "stdout and stderr"])
 def test_a_run_whose_reader_left_completes_with_its_own_status(tmp_path, fmus, streams):
     """``uuv-cosim run ... | head -1``: the reader of the summary has gone (every write finds the pipe closed:

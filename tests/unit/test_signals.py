@@ -39,7 +39,7 @@ def _send(mode: str, signum: int) -> str:
 
 @pytest.mark.parametrize(("signum", "name", "status"),
                          [(signal.SIGINT, "SIGINT", 130), (signal.SIGTERM, "SIGTERM", 143),
-                          (signal.SIGHUP, "SIGHUP", 129)])
+                          (signal.SIGHUP, "SIGHUP", 129), (signal.SIGXCPU, "SIGXCPU", 152)])
 def test_sigterm_and_sigint_raise_keyboard_interrupt_by_default_and_are_named(signum: int, name: str,
                                                                              status: int) -> None:
     assert _send("default", signum) == f"KeyboardInterrupt {name} {status}"
