@@ -170,12 +170,15 @@ def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, ro
             result = _execute(system, out, progress=False if args.no_progress else None, pacer=pacer,
                               formats=formats, plots=not args.no_plots, figures=figures)
         if rows is not None and (unwritten := rows.wait()) is not None:
-            print(f"error: {Path(out) / 'signals.csv'}: {unwritten}", file=sys.stderr)
+            lost = f"{Path(out) / 'signals.csv'}: {unwritten}"
+            _record_write_error(result, lost)
+            print(f"error: {lost}", file=sys.stderr)
             return EXIT_FAULT
         print(f"{sc.name}: {result.status}, {result.steps_done}/{result.n_steps} steps "
               f"({system.algorithm}, h={system.h:g} s) in {result.wall_time:.3g} s -> {out}")
         _warn_logged_errors(result)
-        unwritten = _report_written(result, Path(out) / "report.html") if not args.no_plots else None
+        written = result.status != "write_error"  # (the folder removed, the disk full: no report into it)
+        unwritten = _report_written(result, Path(out) / "report.html") if written and not args.no_plots else None
         problem = _figures_written(result, figures) or unwritten
     for k, v in result.metrics.items():
         print(f"  {k} = {v:.6g}")
@@ -196,6 +199,18 @@ def _warn_logged_errors(result: Any) -> None:
         print(f"warning: component '{name}': its FMU logged {errors['count']} error message(s) while its calls "
               f"returned OK (manifest.json, fmu_logged_errors); the first: {printable(errors['first'])}",
               file=sys.stderr)
+
+
+def _record_write_error(result: Any, problem: str) -> None:
+    """The run's CSV could not be completed (its row writer failed: a full disk, a file-size limit): the manifest
+    says so (status ``write_error``), if it can still be written, instead of ``ok`` over a truncated file."""
+    from .observers import write_json
+
+    result.manifest["status"] = "write_error"
+    result.manifest["fault"] = problem
+    if result.out_dir is not None:
+        with contextlib.suppress(OSError):
+            write_json(Path(result.out_dir) / "manifest.json", result.manifest)
 
 
 def _report_written(result: Any, path: Path) -> str | None:

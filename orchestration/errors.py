@@ -22,10 +22,12 @@ from __future__ import annotations
 import difflib
 import re
 from collections.abc import Iterable, Sequence
+from pathlib import Path
 
 __all__ = [
     "FMUCallError",
     "NonFiniteOutputError",
+    "ResultsWriteError",
     "ScenarioError",
     "ScenarioWarning",
     "SimulationFault",
@@ -244,3 +246,17 @@ class NonFiniteOutputError(SimulationFault):
 
 class SimulationInterrupted(SimulationFault):
     """The run was interrupted (SIGINT / KeyboardInterrupt)."""
+
+
+class ResultsWriteError(SimulationFault):
+    """The run's results could not be written (a full disk, a file-size limit, the output folder removed during the
+    run): status ``write_error``; what was written before stays on disk, and the manifest says so if it can."""
+
+    def __init__(self, exc: OSError | str, folder: str | Path | None = None, *, time: float | None = None) -> None:
+        if isinstance(exc, OSError):
+            what = exc.strerror or type(exc).__name__
+            where = f"{exc.filename}: " if exc.filename else (f"{folder}: " if folder else "")
+            text = f"{where}cannot write the results: {what}"
+        else:
+            text = exc
+        super().__init__(text, time=time)

@@ -20,6 +20,8 @@ leaves both, up to its last second; the end of the run completes them.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import signal
 import sys
 import threading
@@ -34,7 +36,7 @@ import numpy as np
 from . import guard, signals
 from .algorithm import MasterAlgorithm, Termination, make_algorithm
 from .checks import check_memory
-from .errors import ScenarioError, SimulationFault, SimulationInterrupted
+from .errors import ResultsWriteError, ScenarioError, SimulationFault, SimulationInterrupted
 from .isolation import factory_for_system
 from .manipulators import EventSchedule
 from .metrics import compute_metric, evaluate
@@ -242,6 +244,9 @@ class Execution:
             self.status, self.fault = "interrupted", exc
         except SimulationFault as exc:
             self.status, self.fault = "fault", exc
+        except OSError as exc:  # the results' streaming or the manifest (a full disk, a size limit, a removed folder)
+            t = self.algorithm.time(self.steps_done) if self.algorithm else None
+            self.status, self.fault = "write_error", ResultsWriteError(exc, out, time=t)
         finally:
             self.loop_time = _time.perf_counter() - self._loop_start if self._loop_start else 0.0
             if self._bar is not None:
@@ -250,7 +255,12 @@ class Execution:
             if in_main and old_handler is not None:
                 signal.signal(signal.SIGINT, old_handler)
         wall = _time.perf_counter() - wall0
-        return self._results(self.recorder, self.status, self.fault, self.steps_done, wall, out_dir)
+        try:
+            return self._results(self.recorder, self.status, self.fault, self.steps_done, wall, out_dir)
+        except OSError as exc:  # the results written at the end: the manifest says so, if it can be written
+            fault = ResultsWriteError(exc, out)
+            self.status, self.fault = "write_error", fault
+            return self._results(self.recorder, "write_error", fault, self.steps_done, wall, out_dir, write=False)
 
     def _start(self, out: Path | None) -> tuple[MasterAlgorithm, EventSchedule]:
         """Load every slave, plan the master, start the recorder and the manifest, initialise, row 0."""
@@ -346,7 +356,9 @@ class Execution:
             self._bar.update(k + 1 - self._bar.n)
 
     def _results(self, recorder: Recorder | None, status: str, fault: SimulationFault | None, steps_done: int,
-                 wall: float, out_dir: str | Path | None) -> RunResult:
+                 wall: float, out_dir: str | Path | None, write: bool = True) -> RunResult:
+        """The run's result, its metrics and, with ``out_dir`` (and ``write``), its files written; without ``write``
+        (a write failed) only the manifest is attempted, saying so."""
         system = self.system
         alg = self.algorithm
         if recorder is not None:
@@ -366,8 +378,9 @@ class Execution:
         n_steps = alg.n_steps if alg is not None else 0
         h = alg.h if alg is not None else system.scenario.simulation.step
         algorithm = alg.name if alg is not None else system.scenario.simulation.algorithm
-        if out is not None:
-            out.mkdir(parents=True, exist_ok=True)
+        if out is not None and write:
+            if not out.is_dir():  # created with the run's manifest: removed while it ran (never recreated here)
+                raise FileNotFoundError(errno.ENOENT, "the output folder was removed during the run", str(out))
             jobs: list[Any] = []
             if t.size and self.plots and system.plots:
                 from .plots import figure_jobs
@@ -401,8 +414,11 @@ class Execution:
                                    if end is not None else None)
         if self.pacer is not None:
             self.pacer.finish(manifest)
-        if out is not None:
+        if out is not None and write:
             files.append(write_json(out / "manifest.json", manifest))
+        elif out is not None and out.is_dir():
+            with contextlib.suppress(OSError):
+                write_json(out / "manifest.json", manifest)
         return RunResult(status=status, time=t, signals=sig, units=units, metrics=metrics, fault=fault,
                          steps_done=steps_done, n_steps=n_steps, wall_time=wall, out_dir=out,
                          loop_time=self.loop_time, files=files, manifest=manifest, system=system,

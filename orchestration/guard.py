@@ -230,6 +230,19 @@ def _report(code: int, crumb: tuple) -> None:
         print(f"error: the run's process {how} (not inside an FMU call)", file=sys.stderr, flush=True)
 
 
+def _await_work(pid: int) -> int:
+    """The wait status of the work's process ``pid`` once it has ended, after what it left of its process group (what
+    an in-process FMU started and left running: the work leads its group) is killed; signals meanwhile handled."""
+    while True:
+        try:
+            os.waitid(os.P_PID, pid, os.WEXITED | os.WNOWAIT)  # ended, not yet reaped: its pid is still its own
+            break
+        except InterruptedError:
+            continue
+    end_process_group(pid)
+    return os.waitpid(pid, 0)[1]
+
+
 def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
     """Run ``work`` in a child process and report how it ended; returns its exit status.
 
@@ -294,14 +307,7 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
         kill(f"no stop within {_grace():g} s of {signal_name(received[0])}")
 
     signal.signal(signal.SIGALRM, late)
-    while True:
-        try:
-            os.waitid(os.P_PID, pid, os.WEXITED | os.WNOWAIT)  # ended, not yet reaped: its pid is still its own
-            break
-        except InterruptedError:
-            continue
-    end_process_group(pid)  # what an in-process FMU started and left running (the work led its process group)
-    _, st = os.waitpid(pid, 0)
+    st = _await_work(pid)
     signal.setitimer(signal.ITIMER_REAL, 0)
     code = os.waitstatus_to_exitcode(st)
     shutil.rmtree(tmp, ignore_errors=True)

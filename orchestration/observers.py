@@ -371,10 +371,18 @@ def _jsonable(x: Any) -> Any:
 
 
 def write_json(path: str | Path, data: Any) -> Path:
-    """Write ``data`` as indented JSON (NaN as null)."""
+    """Write ``data`` as indented JSON (NaN as null), UTF-8, atomically: a reader, or a run stopped by a full disk
+    or a file-size limit, sees the previous complete file or the new one, never a part (it left invalid JSON)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
+    part = path.with_name(f".{path.name}.{os.getpid()}.part")
+    try:
+        part.write_text(json.dumps(_jsonable(data), indent=2) + "\n", encoding="utf-8")
+        os.replace(part, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            part.unlink()
+        raise
     return path
 
 

@@ -270,6 +270,53 @@ def test_a_report_that_cannot_be_written_is_one_line_and_the_rest_is_kept(tmp_pa
     assert read_signals(out / "signals.csv")["time"][-1] == 2.0
 
 
+@pytest.mark.parametrize("limit", [51_200, 4_096])
+def test_results_cut_by_a_file_size_limit_are_never_recorded_as_complete(tmp_path, s1_file, limit):
+    """What a full disk does to the results: signals.csv cut mid-row with a manifest saying 'ok' (a 50 kB limit),
+    or an internal error and manifest.json itself cut into invalid JSON (4 kB). Now one line, exit status 1, and
+    a manifest that is whole JSON saying 'write_error' whenever it can be written at all."""
+    def limited() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write beyond the limit fails with EFBIG instead
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    out = tmp_path / "o"
+    done = subprocess.run([sys.executable, "-m", "orchestration.cli", "run", str(s1_file), "--stop", "2",
+                           "--no-plots", "--out", str(out)], capture_output=True, text=True, timeout=300,
+                          preexec_fn=limited)
+    assert done.returncode == 1, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert "File too large" in line and "internal error" not in line, line
+    if limit > 10_000:  # room for the manifest
+        manifest = json.loads((out / "manifest.json").read_text())
+        assert manifest["status"] == "write_error" and "File too large" in manifest["fault"]
+    else:
+        assert not (out / "manifest.json").exists() or json.loads((out / "manifest.json").read_text())
+    assert not [p for p in out.iterdir() if p.name.endswith(".part")]
+
+
+def test_an_output_folder_removed_during_the_run_is_a_write_error_and_not_recreated(tmp_path, s1_file):
+    """It was exit 0 with a manifest saying 'ok' in a folder the figure and report recreated, signals.csv gone
+    (with --no-plots an internal error)."""
+    import time
+
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestration.cli", "run", str(s1_file), "--stop", "6",
+                             "--real-time", "2", "--out", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (
+            (out / "manifest.json").is_file() and '"running"' in (out / "manifest.json").read_text()):
+        time.sleep(0.05)
+    import shutil
+
+    shutil.rmtree(out)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, err
+    (line,) = error_lines(err)
+    assert line == f"error: {out}: cannot write the results: the output folder was removed during the run"
+    assert not out.exists()
+
+
 def test_files_of_the_wrong_kind_are_named_for_what_they_are(tmp_path, fmus):
     not_zip = tmp_path / "empty.ssp"
     not_zip.write_text("")
