@@ -607,15 +607,32 @@ def _standard_descriptors() -> None:
         sys.stdout = open(1, "w", closefd=False)  # noqa: SIM115 (the process's stream, never closed)
     if sys.stderr is None:
         sys.stderr = open(2, "w", closefd=False)  # noqa: SIM115
+    for stream in (sys.stdout, sys.stderr):  # a terminal that cannot show a name (PYTHONIOENCODING=ascii): escaped
+        with contextlib.suppress(AttributeError, ValueError, OSError):
+            stream.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]
     if not isinstance(sys.stdout, _ReaderMayLeave):
         sys.stdout = _ReaderMayLeave(sys.stdout)
     if not isinstance(sys.stderr, _ReaderMayLeave):
         sys.stderr = _ReaderMayLeave(sys.stderr)
 
 
+def _in_utf8_mode() -> None:
+    """Start again in Python's UTF-8 mode (``-X utf8``) under a locale that is not UTF-8 (``PYTHONUTF8=0 LC_ALL=C``,
+    ``LANG=en_US.ISO-8859-1``): the project's files are UTF-8 whatever the locale, and so must be the names of
+    files and arguments (a non-ASCII component name wrote no results, ``--set véhicule.x=1`` was refused).
+    Python's own UTF-8 mode covers the plain C and POSIX locales already; nothing happens in a UTF-8 locale."""
+    import locale
+
+    if sys.flags.utf8_mode or locale.getencoding().lower().replace("-", "") == "utf8":
+        return
+    with contextlib.suppress(OSError, AttributeError, ValueError):  # no way to start again: on as it is
+        os.execv(sys.executable, [sys.executable, "-X", "utf8", *sys.orig_argv[1:]])
+
+
 def entry() -> None:
     """The ``uuv-cosim`` program: :func:`main` under the guard (:mod:`orchestration.guard`: a run killed
     by an in-process FMU is reported, naming it), then :func:`~orchestration.process_exit.exit_process`."""
+    _in_utf8_mode()
     # one BLAS thread unless the user chose, as in a sweep's runs (issue 13): OpenBLAS's threads spin on the
     # FMUs' small products (S1 --no-plots: 1.4 -> 1.1 s wall, 1.6 -> 1.0 s CPU on 2 cores); it reaches the BLAS
     # loaded from here on (scipy's, by the FMUs), not numpy's, loaded with orchestration

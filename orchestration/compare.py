@@ -149,7 +149,7 @@ def _compare_into(folder: outdir.OutputFolder, path: Path, scenarios: dict[str, 
                        "fault": str(r.fault) if r.fault else None} for label, r in comparison.results.items()}
     write_json(out / "comparison.json", summary)
     comparison.report = out / "report.md"
-    comparison.report.write_text(format_report(comparison))
+    comparison.report.write_text(format_report(comparison), encoding="utf-8")
     comparison.html = write_report(comparison.results, out / "report.html", title=f"Comparison: {path.name}")
     manifest["status"] = "ok" if comparison.ok else "failed"
     manifest["files"] = [f for f in files if (out / f).is_file()]

@@ -209,10 +209,10 @@ def _report_killed(why: str, signum: int, crumb: tuple, manifest: Path | None) -
         import json
 
         with contextlib.suppress(OSError, ValueError):
-            data = json.loads(manifest.read_text())
+            data = json.loads(manifest.read_text(encoding="utf-8"))
             if data.get("status") == "running":
                 data.update(status="interrupted", fault=line)
-                manifest.write_text(json.dumps(data, indent=2) + "\n")
+                manifest.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
 
 
 def _report(code: int, crumb: tuple) -> None:

@@ -137,7 +137,7 @@ class Recorder:
         """Start the CSV at ``path`` (header now, rows at each :meth:`flush`)."""
         self.csv_path = Path(path)
         self.csv_path.parent.mkdir(parents=True, exist_ok=True)
-        self._sink = open(self.csv_path, "w", newline="")  # noqa: SIM115 (closed by finish)
+        self._sink = open(self.csv_path, "w", newline="", encoding="utf-8")  # noqa: SIM115 (closed by finish)
         self._sink.write(header_line(["time", *self.names]))
         self._sink.flush()
 
@@ -201,7 +201,7 @@ class Recorder:
             self.finish()
         else:
             path.parent.mkdir(parents=True, exist_ok=True)
-            with open(path, "w", newline="") as f:
+            with open(path, "w", newline="", encoding="utf-8") as f:
                 f.write(header_line(["time", *self.names]))
                 self._write_rows(f, 0, self.rows)
         units = path.with_suffix(".units.json")

@@ -165,7 +165,7 @@ def export_osp(scenario: Scenario | System, dest: str | Path, *, copy_fmus: bool
             for name, fmu in {name: system.fmus[n] for n, name in sources.items()}.items():  # each file once
                 if not _same_file(fmu, xml.parent / name):
                     shutil.copy2(fmu, xml.parent / name)
-        xml.write_text(text)
+        xml.write_text(text, encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(f"OSP system structure cannot be written: {exc.strerror or exc}",
                             file=str(xml)) from exc

@@ -78,7 +78,7 @@ def _earlier_files(folder: Path) -> tuple[list[Path], list[Path]]:
     manifest = folder / "manifest.json"
     if manifest.is_file():
         try:
-            listed = json.loads(manifest.read_text()).get("files", [])
+            listed = json.loads(manifest.read_text(encoding="utf-8")).get("files", [])
         except (OSError, ValueError, AttributeError):
             listed = []
         for name in listed if isinstance(listed, list) else []:

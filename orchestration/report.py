@@ -78,14 +78,14 @@ class ReportRun:
 
 
 def _read_json(path: Path) -> Any:
-    return json.loads(path.read_text()) if path.is_file() else {}
+    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
 
 
 def _load_folder(folder: Path, label: str) -> ReportRun:
     csv = folder / "signals.csv"
     if not csv.is_file():
         raise FileNotFoundError(f"{folder}: no signals.csv (not the output folder of a run)")
-    with open(csv) as f:
+    with open(csv, encoding="utf-8") as f:
         names = f.readline().strip().split(",")
     table = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
     if table.size == 0:

@@ -424,7 +424,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
     if not p.is_file():
         raise _fail("sweep file not found", str(p))
     try:
-        data = tomllib.loads(p.read_text())
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise _fail(f"not valid TOML: {exc}", str(p)) from exc
     return parse_sweep(data, p)
@@ -564,7 +564,7 @@ def execute_run_process(run: RunSpec, timeout: float | None = None, tmp_root: st
     tmp = Path(tempfile.mkdtemp(prefix=f"run-{run.run_id}-", dir=root))
     try:
         spec_file, row_file, log_file = tmp / "run.json", tmp / "row.json", tmp / "run.log"
-        spec_file.write_text(json.dumps(asdict(run), default=str))
+        spec_file.write_text(json.dumps(asdict(run), default=str), encoding="utf-8")
         env = dict(os.environ, TMPDIR=str(tmp))
         # one BLAS thread per run (unless the user chose): the workers already fill the cores, and OpenBLAS's
         # own threads spin on the MPC's small products (+25 % CPU per S1 run, issue 13)
@@ -585,8 +585,8 @@ def execute_run_process(run: RunSpec, timeout: float | None = None, tmp_root: st
                 return _failed_row(run, f"RunTimeout: the run exceeded its time limit of {timeout:g} s "
                                         "and was killed", time.perf_counter() - start)
         if row_file.is_file():
-            return json.loads(row_file.read_text())
-        tail = log_file.read_text(errors="replace").strip().splitlines()[-5:]
+            return json.loads(row_file.read_text(encoding="utf-8"))
+        tail = log_file.read_text(encoding="utf-8", errors="replace").strip().splitlines()[-5:]
         how = f"was killed by signal {-code} ({signal_name(-code)})" if code < 0 else f"ended with exit status {code}"
         return _failed_row(run, f"RunCrashed: the run's process {how} before reporting"
                                 + (": " + " | ".join(tail) if tail else ""), time.perf_counter() - start)
@@ -603,12 +603,12 @@ def _child_main(spec_file: str, row_file: str) -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the sweep decides what an interrupt means
     _die_with_parent()
-    data = json.loads(Path(spec_file).read_text())
+    data = json.loads(Path(spec_file).read_text(encoding="utf-8"))
     data["run_seed_to"] = tuple(data["run_seed_to"])
     data["metrics"] = tuple(data["metrics"]) if data["metrics"] is not None else None
     row = execute_run(RunSpec(**data))
     part = Path(row_file + ".part")
-    part.write_text(json.dumps(row, default=float))
+    part.write_text(json.dumps(row, default=float), encoding="utf-8")
     part.replace(row_file)
     exit_process(0)
 
@@ -709,7 +709,7 @@ def _check_run_values(spec: SweepSpec, run: RunSpec, interfaces: Mapping[str, An
 def _read_journal(path: Path) -> dict[str, dict[str, Any]]:
     rows: dict[str, dict[str, Any]] = {}
     if path.is_file():
-        for line in path.read_text().splitlines():
+        for line in path.read_text(encoding="utf-8").splitlines():
             if line.strip():
                 try:
                     row = json.loads(line)
@@ -924,7 +924,7 @@ def _run_on_dask(todo: list[RunSpec], keep: dict[str, dict[str, Any]], journal: 
             futures[client.submit(executor, run, limit, tmp_root, key=f"run-{run.run_id}", pure=False)] = run
         bar = _progress(len(todo), progress, name)
         pending = set(futures)
-        with journal.open("a") as fh:
+        with journal.open("a", encoding="utf-8") as fh:
             while pending and not stop.requested:
                 try:
                     done, pending = wait(pending, timeout=_POLL, return_when="FIRST_COMPLETED")

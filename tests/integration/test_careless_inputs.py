@@ -134,6 +134,25 @@ def test_a_deleted_current_directory_is_named(tmp_path, fmus):
     assert line.startswith("error: the current directory cannot be used") and "change to another" in line
 
 
+@pytest.mark.parametrize("env", [{"PYTHONUTF8": "0", "LC_ALL": "C"}, {"PYTHONIOENCODING": "ascii"},
+                                 {"LC_ALL": "POSIX"}], ids=["no UTF-8 mode", "ASCII terminal", "POSIX"])
+def test_non_ascii_names_under_a_locale_that_is_not_utf8(tmp_path, fmus, env):
+    """A locale that is not UTF-8 (and Python's UTF-8 mode off): the CSV's header was an internal error with no
+    manifest, ``--set véhicule.k=2`` was refused ("did you mean 'véhicule'?"), and an ASCII terminal turned the
+    summary of a finished run into an internal error."""
+    path = write(tmp_path, f'name = "essai"\n[simulation]\nstop = 1.0\nstep = 0.1\n[components."véhicule"]\n'
+                           f'fmu = "{fmus[("Dahlquist", "2")]}"\n')
+    out = tmp_path / "sortie ö"
+    done = run_cli(["run", str(path), "--out", str(out), "--no-plots", "--set", "véhicule.k=2"], env=env)
+    assert done.returncode == 0, done.stderr
+    assert "error" not in done.stderr
+    header = (out / "signals.csv").read_text(encoding="utf-8").splitlines()[0]
+    assert "véhicule.x" in header
+    manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    assert manifest["status"] == "ok"
+    assert manifest["components"]["véhicule"]["start_values"]["k"] == 2.0
+
+
 @pytest.mark.parametrize("streams", ["stdout", "stdout and stderr"])
 def test_a_run_whose_reader_left_completes_with_its_own_status(tmp_path, fmus, streams):
     """``uuv-cosim run ... | head -1``: the reader of the summary has gone (every write finds the pipe closed:
