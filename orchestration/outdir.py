@@ -175,14 +175,35 @@ def _lock(folder: Path) -> int:
         os.close(fd)
 
 
+NAME_MAX, PATH_MAX = 255, 4095
+"""bytes: the longest file name and path Linux takes (ENAMETOOLONG beyond: it was an internal error)."""
+
+
 def _prepare(path: Path) -> tuple[Path, list[Path]]:
     """Check that ``path`` can be an output folder, create it; the absolute folder and the folders created."""
     folder = path.expanduser().absolute()
+    longest = max((len(os.fsencode(part)) for part in folder.parts), default=0)
+    if longest > NAME_MAX or len(os.fsencode(str(folder))) > PATH_MAX:
+        raise OutputFolderError(f"output folder name too long: {len(os.fsencode(str(folder)))} bytes with a name of "
+                                f"{longest} (at most {NAME_MAX} bytes a name, {PATH_MAX} in all)",
+                                file=f"{str(folder)[:80]}...")
+    try:
+        return _create(folder)
+    except OSError as exc:  # what the checks above cannot foresee (a symbolic link loop, an I/O error)
+        raise OutputFolderError(f"output folder cannot be used: {exc.strerror or exc}", file=str(folder)) from exc
+
+
+def _create(folder: Path) -> tuple[Path, list[Path]]:
+    if folder.is_symlink() and not folder.exists():
+        raise OutputFolderError("output folder is a symbolic link that leads nowhere (a loop, or a missing target)",
+                                file=str(folder))
     if folder.exists() and not folder.is_dir():
         raise OutputFolderError("output folder is an existing file; choose a folder", file=str(folder))
     blocker = _first_file_ancestor(folder)
     if blocker is not None:
-        raise OutputFolderError(f"output folder cannot be created: {blocker} is a file", file=str(folder))
+        what = ("a symbolic link that leads nowhere (a loop, or a missing target)"
+                if blocker.is_symlink() and not blocker.exists() else "a file")
+        raise OutputFolderError(f"output folder cannot be created: {blocker} is {what}", file=str(folder))
     missing = [p for p in (folder, *folder.parents) if not p.exists()]
     try:
         folder.mkdir(parents=True, exist_ok=True)

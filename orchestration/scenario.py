@@ -911,9 +911,20 @@ def _absolute_fmus(data: dict, base: Path) -> dict:
     return data
 
 
+def _not_a_file(p: Path) -> str:
+    """Why ``p``, which is not a regular file, cannot be read as a scenario (it was "not found" even when there)."""
+    if p.is_dir():
+        return ("is a folder, not a scenario file (a folder is run as an SSP when it holds SystemStructure.ssd, "
+                "or an OspSystemStructure.xml)")
+    if p.exists():
+        return ("is not a regular file (a pipe, a device, standard input): give the scenario file itself, or "
+                "write it to a file first (relative FMU paths are resolved from its folder)")
+    return "scenario file not found"
+
+
 def _read_toml(p: Path) -> tuple[dict, bytes]:
     if not p.is_file():
-        raise ScenarioError("scenario file not found", file=str(p))
+        raise ScenarioError(_not_a_file(p), file=str(p))
     raw = p.read_bytes()
     if raw[:4] == b"PK\x03\x04":  # a zip archive: an FMU (or an SSP without its suffix) given as a scenario
         what = "an FMU" if p.suffix.lower() == ".fmu" else "a zip archive"
@@ -1093,7 +1104,10 @@ def load_scenario(
     ScenarioError
         Unreadable file, TOML syntax error, unknown key, bad value, unknown variant or component.
     """
-    p = Path(path).expanduser().resolve()
+    given = Path(path).expanduser()
+    if not given.is_file():  # named as given (/dev/stdin, not /proc/.../fd/pipe:[...])
+        raise ScenarioError(_not_a_file(given), file=str(given))
+    p = given.resolve()
     data, sha = read_scenario_table(p)
     sc = parse_scenario(data, p)
     sc.sha256 = sha

@@ -153,6 +153,35 @@ def test_non_ascii_names_under_a_locale_that_is_not_utf8(tmp_path, fmus, env):
     assert manifest["components"]["véhicule"]["start_values"]["k"] == 2.0
 
 
+@pytest.mark.parametrize("kind", ["folder", "fifo", "device"])
+def test_a_scenario_that_is_not_a_regular_file_is_named_for_what_it_is(tmp_path, kind):
+    """It was "scenario file not found" for a folder, a FIFO, /dev/null, a pipe as /dev/stdin, all there."""
+    if kind == "folder":
+        path, said = tmp_path / "d", "is a folder, not a scenario file"
+        path.mkdir()
+    elif kind == "fifo":
+        path, said = tmp_path / "f.toml", "is not a regular file (a pipe, a device, standard input)"
+        os.mkfifo(path)
+    else:
+        path, said = Path(os.devnull), "is not a regular file (a pipe, a device, standard input)"
+    assert f"error: {path}: {said}" in refused(path, tmp_path)
+
+
+@pytest.mark.parametrize(("out", "said"), [
+    ("f" * 300, "output folder name too long: "),  # ENAMETOOLONG: an internal error
+    ("/".join(["d" * 200] * 25), "output folder name too long: "),
+    ("loop/x", "loop is a symbolic link that leads nowhere (a loop, or a missing target)"),  # "is a file"
+    ("loop", "output folder is a symbolic link that leads nowhere"),  # "cannot be created: File exists"
+])
+def test_output_folders_that_cannot_be_are_refused_in_one_line(tmp_path, fmus, out, said):
+    (tmp_path / "loop").symlink_to(tmp_path / "loop2")
+    (tmp_path / "loop2").symlink_to(tmp_path / "loop")
+    done = run_cli(["run", str(feedthrough(tmp_path, fmus)), "--out", str(tmp_path / out)])
+    assert done.returncode == 2, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert said in line, line
+
+
 @pytest.mark.parametrize("streams", ["stdout", "stdout and stderr"])
 def test_a_run_whose_reader_left_completes_with_its_own_status(tmp_path, fmus, streams):
     """``uuv-cosim run ... | head -1``: the reader of the summary has gone (every write finds the pipe closed:
