@@ -39,7 +39,7 @@ from typing import Any, TextIO
 # compare, osp, plots, preflight, report, ssp and sweep are imported by the commands that use them (issue 13:
 # a run's start-up pays only for what it runs)
 from . import checks, guard, isolation, observers, outdir, plot_worker, realtime, signals
-from .errors import ScenarioError, ScenarioWarning, printable, terminal_safe
+from .errors import ScenarioError, ScenarioWarning, machine_limit, printable, terminal_safe
 from .interface import binary_name, load_interface
 from .names import compress_names
 from .process_exit import exit_process
@@ -551,6 +551,10 @@ def _main_status() -> int:
             import traceback
 
             traceback.print_exc()
+        limit = machine_limit(exc)
+        if limit is not None:
+            print(f"error: {limit}", file=sys.stderr)
+            return EXIT_FAULT
         text = " ".join(str(exc).split())[:500]
         print(f"error: internal error, {type(exc).__name__}{': ' + text if text else ''} (a defect of uuv-cosim; "
               f"{TRACEBACK_VARIABLE}=1 shows where)", file=sys.stderr)

@@ -33,6 +33,7 @@ __all__ = [
     "SimulationFault",
     "SimulationInterrupted",
     "fmu_reason",
+    "machine_limit",
     "printable",
     "suggest",
     "terminal_safe",
@@ -253,10 +254,41 @@ class ResultsWriteError(SimulationFault):
     run): status ``write_error``; what was written before stays on disk, and the manifest says so if it can."""
 
     def __init__(self, exc: OSError | str, folder: str | Path | None = None, *, time: float | None = None) -> None:
-        if isinstance(exc, OSError):
+        limit = machine_limit(exc) if isinstance(exc, OSError) else None
+        if limit is not None and (exc.filename is None or folder is None  # type: ignore[union-attr]
+                                  or not str(exc.filename).startswith(str(folder))):  # type: ignore[union-attr]
+            text = f"the run stopped: {limit}"  # not a write of the results (a library's file, a process)
+            self.writing = False
+        elif isinstance(exc, OSError):
             what = exc.strerror or type(exc).__name__
             where = f"{exc.filename}: " if exc.filename else (f"{folder}: " if folder else "")
             text = f"{where}cannot write the results: {what}"
         else:
             text = exc
         super().__init__(text, time=time)
+
+    writing = True
+    """The results' own write failed (status ``write_error``); False: a limit reached elsewhere (status ``fault``)."""
+
+
+_LIMITS = {"EMFILE": "open files: ulimit -n", "ENFILE": "open files of the whole system",
+           "EAGAIN": "processes: ulimit -u", "ENOMEM": "memory: ulimit -v, or the machine's",
+           "ENOSPC": "disk space", "EDQUOT": "disk quota", "EFBIG": "file size: ulimit -f"}
+"""errno name -> the limit of the machine or account it means."""
+
+
+def machine_limit(exc: BaseException) -> str | None:
+    """The one line for an exception that is a limit of this machine or account reached (too many open files or
+    processes, no memory, a full disk), not a defect of the command; None for any other."""
+    import errno as errnos
+
+    if isinstance(exc, MemoryError):
+        return "out of memory (the machine's, or ulimit -v): the command stopped"
+    if isinstance(exc, ImportError) and "cannot allocate memory" in str(exc).lower():  # a library's mapping refused
+        return f"out of memory (the machine's, or ulimit -v) while loading a library: {' '.join(str(exc).split())}"
+    if isinstance(exc, OSError) and exc.errno is not None:
+        name = errnos.errorcode.get(exc.errno, "")
+        if name in _LIMITS:
+            where = f" ({exc.filename})" if exc.filename else ""
+            return f"{exc.strerror or name}{where}: a limit of this machine or account was reached ({_LIMITS[name]})"
+    return None

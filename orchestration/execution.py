@@ -246,7 +246,8 @@ class Execution:
             self.status, self.fault = "fault", exc
         except OSError as exc:  # the results' streaming or the manifest (a full disk, a size limit, a removed folder)
             t = self.algorithm.time(self.steps_done) if self.algorithm else None
-            self.status, self.fault = "write_error", ResultsWriteError(exc, out, time=t)
+            self.fault = ResultsWriteError(exc, out, time=t)
+            self.status = "write_error" if self.fault.writing else "fault"
         finally:
             self.loop_time = _time.perf_counter() - self._loop_start if self._loop_start else 0.0
             if self._bar is not None:
@@ -259,8 +260,8 @@ class Execution:
             return self._results(self.recorder, self.status, self.fault, self.steps_done, wall, out_dir)
         except OSError as exc:  # the results written at the end: the manifest says so, if it can be written
             fault = ResultsWriteError(exc, out)
-            self.status, self.fault = "write_error", fault
-            return self._results(self.recorder, "write_error", fault, self.steps_done, wall, out_dir, write=False)
+            self.status, self.fault = ("write_error" if fault.writing else "fault"), fault
+            return self._results(self.recorder, self.status, fault, self.steps_done, wall, out_dir, write=False)
 
     def _start(self, out: Path | None) -> tuple[MasterAlgorithm, EventSchedule]:
         """Load every slave, plan the master, start the recorder and the manifest, initialise, row 0."""

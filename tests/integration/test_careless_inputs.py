@@ -342,6 +342,20 @@ def test_results_cut_by_a_file_size_limit_are_never_recorded_as_complete(tmp_pat
     assert not [p for p in out.iterdir() if p.name.endswith(".part")]
 
 
+@pytest.mark.parametrize("files", [7])
+def test_too_few_file_descriptors_is_named_as_the_limit_it_is(tmp_path, s1_file, files):
+    """``ulimit -n 7``: an internal error ("a defect of uuv-cosim") with no manifest; now the limit is named."""
+    def limited() -> None:
+        resource.setrlimit(resource.RLIMIT_NOFILE, (files, files))
+
+    done = subprocess.run([sys.executable, "-m", "orchestration.cli", "run", str(s1_file), "--stop", "2",
+                           "--no-plots", "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                          timeout=300, preexec_fn=limited)
+    assert done.returncode == 1, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert "Too many open files" in line and "internal error" not in line, line
+
+
 def test_an_output_folder_removed_during_the_run_is_a_write_error_and_not_recreated(tmp_path, s1_file):
     """It was exit 0 with a manifest saying 'ok' in a folder the figure and report recreated, signals.csv gone
     (with --no-plots an internal error)."""

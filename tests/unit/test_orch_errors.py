@@ -70,3 +70,22 @@ def test_control_characters_are_escaped_in_every_message() -> None:
     assert second == "component 'c': fmi2DoStep returned status 3 (error) at t=1 s"
     assert rest == ["FMU log (most recent last):",
                     "  [ERROR] logStatusError bad \\x1b]0;title\\x07 thing\\nsecond line"]
+
+
+def test_limits_of_the_machine_are_named_and_other_errors_are_not() -> None:
+    import errno
+
+    from orchestration.errors import ResultsWriteError, machine_limit
+
+    assert machine_limit(MemoryError()) == "out of memory (the machine's, or ulimit -v): the command stopped"
+    said = machine_limit(OSError(errno.EMFILE, "Too many open files", "/lib/x.py"))
+    assert said == ("Too many open files (/lib/x.py): a limit of this machine or account was reached "
+                    "(open files: ulimit -n)")
+    assert "ulimit -u" in machine_limit(BlockingIOError(errno.EAGAIN, "Resource temporarily unavailable"))
+    assert machine_limit(OSError(errno.ENOENT, "No such file or directory")) is None
+    assert machine_limit(KeyError("x")) is None
+    # a limit met writing the results is their write error; met elsewhere, the run's fault
+    full = ResultsWriteError(OSError(errno.ENOSPC, "No space left on device", "/out/signals.csv"), "/out")
+    assert full.writing and str(full) == "/out/signals.csv: cannot write the results: No space left on device"
+    other = ResultsWriteError(OSError(errno.EMFILE, "Too many open files", "/lib/x.py"), "/out")
+    assert not other.writing and str(other).startswith("the run stopped: Too many open files (/lib/x.py)")
