@@ -353,7 +353,8 @@ def test_too_few_file_descriptors_is_named_as_the_limit_it_is(tmp_path, s1_file,
                           timeout=300, preexec_fn=limited)
     assert done.returncode == 1, done.stderr
     (line,) = error_lines(done.stderr)
-    assert "Too many open files" in line and "internal error" not in line, line
+    assert "Too many open files" in line and "a limit of this machine or account was reached (open files: ulimit -n)" \
+        in line and "internal error" not in line, line
 
 
 def test_an_output_folder_removed_during_the_run_is_a_write_error_and_not_recreated(tmp_path, s1_file):
