@@ -19,7 +19,8 @@ that cannot be read (truncated by a full disk, foreign) is recomputed and rewrit
 cache into a plain computation.
 
 The folder is ``$UUV_COSIM_DESIGN_CACHE``, else ``$XDG_CACHE_HOME/uuv-cosim/design``, else
-``~/.cache/uuv-cosim/design``; ``UUV_COSIM_DESIGN_CACHE=off`` (or ``0``, ``no``, ``false``, empty) turns it off.
+``~/.cache/uuv-cosim/design`` (none when the home folder does not exist); ``UUV_COSIM_DESIGN_CACHE=off`` (or
+``0``, ``no``, ``false``, empty) turns it off.
 """
 
 from __future__ import annotations
@@ -56,8 +57,12 @@ def cache_root() -> Path | None:
         return None
     if value:
         return Path(value).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "uuv-cosim" / "design"
+    if os.environ.get("XDG_CACHE_HOME"):
+        return Path(os.environ["XDG_CACHE_HOME"]) / "uuv-cosim" / "design"
+    home = Path(os.path.expanduser("~"))
+    if not home.is_dir():  # HOME unset or missing: no cache (a home that does not exist is never created)
+        return None
+    return home / ".cache" / "uuv-cosim" / "design"
 
 
 def _file_stamp(source: str) -> bytes:

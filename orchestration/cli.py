@@ -642,6 +642,7 @@ def entry() -> None:
     # loaded from here on (scipy's, by the FMUs), not numpy's, loaded with orchestration
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    _matplotlib_home()
     _standard_descriptors()
     status = EXIT_INVALID
     try:
@@ -652,6 +653,33 @@ def entry() -> None:
             status = guard.run_guarded(_main_status, exit_process)
     finally:
         exit_process(status, hosted_fmus=not guard.guarding())
+
+
+def _matplotlib_home() -> None:
+    """A home for matplotlib's configuration and font cache when the user's cannot be written (HOME unset, read-only
+    or missing: containers, CI): a folder of this user's in the temporary folder, kept between commands. Otherwise
+    matplotlib printed two lines without ``warning:`` on every run and rebuilt its font cache each time (+0.9 s)."""
+    if os.environ.get("MPLCONFIGDIR"):
+        return
+    try:
+        home = Path(os.environ["XDG_CONFIG_HOME"]) if os.environ.get("XDG_CONFIG_HOME") else Path.home()
+        if home.is_dir():  # (a home that does not exist is never created)
+            config = (home if os.environ.get("XDG_CONFIG_HOME") else home / ".config") / "matplotlib"
+            config.mkdir(parents=True, exist_ok=True)  # as matplotlib would
+            if os.access(config, os.W_OK | os.X_OK):
+                return
+    except (OSError, RuntimeError, KeyError):  # (no home to be found)
+        pass
+    import tempfile
+
+    home = Path(tempfile.gettempdir()) / f"uuv-cosim-matplotlib-{os.getuid()}"
+    try:
+        home.mkdir(mode=0o700, exist_ok=True)
+        st = home.lstat()
+        if st.st_uid == os.getuid() and not st.st_mode & 0o022 and home.is_dir() and not home.is_symlink():
+            os.environ["MPLCONFIGDIR"] = str(home)  # (another user's, or open to others: matplotlib's own way)
+    except OSError:
+        pass
 
 
 def _startup_problem() -> str | None:

@@ -31,8 +31,8 @@ concurrent or killed run never sees half of one, and read back only when it unpi
 expects (anything else is computed and written again).
 
 The cache is ``$UUV_COSIM_FMU_CACHE``, else ``$XDG_CACHE_HOME/uuv-cosim/fmus``, else
-``~/.cache/uuv-cosim/fmus``; ``UUV_COSIM_FMU_CACHE=off`` (or a folder that cannot be written)
-turns it off.
+``~/.cache/uuv-cosim/fmus`` (none when the home folder does not exist); ``UUV_COSIM_FMU_CACHE=off`` (or a
+folder that cannot be written) turns it off.
 """
 
 from __future__ import annotations
@@ -69,8 +69,12 @@ def cache_root() -> Path | None:
         return None
     if value:
         return Path(value).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "uuv-cosim" / "fmus"
+    if os.environ.get("XDG_CACHE_HOME"):
+        return Path(os.environ["XDG_CACHE_HOME"]) / "uuv-cosim" / "fmus"
+    home = Path(os.path.expanduser("~"))
+    if not home.is_dir():  # HOME unset or missing: no cache (a home that does not exist is never created)
+        return None
+    return home / ".cache" / "uuv-cosim" / "fmus"
 
 
 def _prune(root: Path, keep: Path) -> None:

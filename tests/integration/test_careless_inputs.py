@@ -182,6 +182,22 @@ def test_output_folders_that_cannot_be_are_refused_in_one_line(tmp_path, fmus, o
     assert said in line, line
 
 
+def test_a_home_that_does_not_exist_is_never_created_and_matplotlib_stays_quiet(tmp_path, s1_file):
+    """HOME missing (a container, a CI job): the design and FMU caches created it, matplotlib printed two lines
+    without ``warning:`` and rebuilt its font cache on every run (+0.9 s)."""
+    home, tmp = tmp_path / "no-home", tmp_path / "tmp"
+    tmp.mkdir()
+    env = {"HOME": str(home), "XDG_CACHE_HOME": "", "XDG_CONFIG_HOME": "", "MPLCONFIGDIR": ""}
+    for _ in range(2):  # the second run finds the first's font cache
+        done = run_cli(["run", str(s1_file), "--stop", "2", "--out", str(tmp_path / "o"), "--overwrite"], tmp,
+                       env=env)
+        assert done.returncode == 0, done.stderr
+        assert [x for x in done.stderr.splitlines() if not x.startswith("warning: ")] == [], done.stderr
+    assert not home.exists()
+    assert (tmp_path / "o" / "figure3.png").stat().st_size > 0
+    assert any(p.name.startswith("fontlist") for p in (tmp / f"uuv-cosim-matplotlib-{os.getuid()}").iterdir())
+
+
 @pytest.mark.parametrize("streams", ["stdout", "stdout and stderr"])
 def test_a_run_whose_reader_left_completes_with_its_own_status(tmp_path, fmus, streams):
     """``uuv-cosim run ... | head -1``: the reader of the summary has gone (every write finds the pipe closed:
