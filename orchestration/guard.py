@@ -205,34 +205,61 @@ def _report_killed(why: str, signum: int, crumb: tuple, manifest: Path | None) -
                  f"results streamed so far are on disk. Run it isolated with a call limit (--isolate {name} "
                  "--timeout S) to contain a hang")
     print(f"error: {line}", file=sys.stderr, flush=True)
-    if manifest is not None:
-        import json
-
-        with contextlib.suppress(OSError, ValueError):
-            data = json.loads(manifest.read_text(encoding="utf-8"))
-            if data.get("status") == "running":
-                data.update(status="interrupted", fault=line)
-                manifest.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    _complete_manifest(manifest, "interrupted", line)
 
 
-def _report(code: int, crumb: tuple) -> None:
+def _complete_manifest(manifest: Path | None, status: str, line: str) -> None:
+    """The manifest of the work that ended abnormally, if it wrote one and left it ``running``: ``status``, ``line``
+    as its fault (written atomically)."""
+    if manifest is None:
+        return
+    import json
+
+    with contextlib.suppress(OSError, ValueError):
+        data = json.loads(manifest.read_text(encoding="utf-8"))
+        if data.get("status") == "running":
+            data.update(status=status, fault=line)
+            part = manifest.with_name(f".{manifest.name}.{os.getpid()}.part")
+            part.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+            os.replace(part, manifest)
+
+
+def _cpu_limit_reached(code: int, cpu: float) -> str | None:
+    """How the work was ended by its CPU-time limit (``ulimit -t``: SIGXCPU at the soft limit, SIGKILL at the hard
+    one), with ``cpu`` s of CPU used; None when it was not (an FMU's crash, the out-of-memory killer, a user)."""
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_CPU)
+    limits = [x for x in (soft, hard) if x != resource.RLIM_INFINITY]
+    if code not in (-signal.SIGKILL, -signal.SIGXCPU) or not limits or cpu < min(limits) - 0.5:
+        return None
+    return (f"the run's process was killed at its CPU-time limit (ulimit -t: {min(limits)} s; it had used "
+            f"{cpu:.1f} s of CPU): the results streamed so far are on disk; raise the limit or shorten the run")
+
+
+def _report(code: int, crumb: tuple, manifest: Path | None, cpu: float) -> None:
+    """One line for the work that ended abnormally (a signal, an exit status none of its own), and its manifest
+    completed (status ``crashed``, the line as its fault)."""
     inside, t, component, call = crumb
     how = f"was killed by signal {-code} ({signal_name(-code)})" if code < 0 else f"ended with exit status {code}"
-    if inside:
+    line = _cpu_limit_reached(code, cpu)
+    if line is None and inside:
         name = component.rstrip(b"\0").decode("utf-8", "replace")
         what = call.rstrip(b"\0").decode("utf-8", "replace")
-        print(f"error: the run's process {how} inside {what} of component '{name}' at t={t:.9g} s: an FMU "
-              "hosted in the master's process took the run down (on disk: the results streamed so far, the "
-              f"manifest still 'running'). Run the component isolated (--isolate {name}, or isolation = "
-              "\"process\" in its scenario table) to contain such a fault: it is then reported with the results "
-              "up to it.", file=sys.stderr, flush=True)
-    else:
-        print(f"error: the run's process {how} (not inside an FMU call)", file=sys.stderr, flush=True)
+        line = (f"the run's process {how} inside {what} of component '{name}' at t={t:.9g} s: an FMU hosted in "
+                "the master's process took the run down (on disk: the results streamed so far). Run the component "
+                f"isolated (--isolate {name}, or isolation = \"process\" in its scenario table) to contain such a "
+                "fault: it is then reported with the results up to it.")
+    elif line is None:
+        line = f"the run's process {how} (not inside an FMU call)"
+    print(f"error: {line}", file=sys.stderr, flush=True)
+    _complete_manifest(manifest, "crashed", line)
 
 
-def _await_work(pid: int) -> int:
-    """The wait status of the work's process ``pid`` once it has ended, after what it left of its process group (what
-    an in-process FMU started and left running: the work leads its group) is killed; signals meanwhile handled."""
+def _await_work(pid: int) -> tuple[int, float]:
+    """The wait status and CPU time (s) of the work's process ``pid`` once it has ended, after what it left of its
+    process group (what an in-process FMU started and left running: the work leads its group) is killed; signals
+    meanwhile handled."""
     while True:
         try:
             os.waitid(os.P_PID, pid, os.WEXITED | os.WNOWAIT)  # ended, not yet reaped: its pid is still its own
@@ -240,7 +267,8 @@ def _await_work(pid: int) -> int:
         except InterruptedError:
             continue
     end_process_group(pid)
-    return os.waitpid(pid, 0)[1]
+    _, status, usage = os.wait4(pid, 0)
+    return status, usage.ru_utime + usage.ru_stime
 
 
 def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
@@ -307,7 +335,7 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
         kill(f"no stop within {_grace():g} s of {signal_name(received[0])}")
 
     signal.signal(signal.SIGALRM, late)
-    st = _await_work(pid)
+    st, cpu = _await_work(pid)
     signal.setitimer(signal.ITIMER_REAL, 0)
     code = os.waitstatus_to_exitcode(st)
     shutil.rmtree(tmp, ignore_errors=True)
@@ -315,5 +343,5 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
         _report_killed(killed[0], received[0], _CRUMB.unpack_from(shared, 0), _registered_manifest(shared))
         return 128 + received[0]  # interrupted, as the user asked: 130 (SIGINT), 143 (SIGTERM), 129 (SIGHUP)
     if code not in OWN_STATUSES:
-        _report(code, _CRUMB.unpack_from(shared, 0))
+        _report(code, _CRUMB.unpack_from(shared, 0), _registered_manifest(shared), cpu)
     return code if code >= 0 else 128 - code

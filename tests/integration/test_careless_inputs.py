@@ -17,7 +17,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from helpers import error_lines, read_signals, run_cli, write_file
+from helpers import error_lines, read_csv, read_signals, run_cli, write_file
 
 from orchestration import cli
 
@@ -371,6 +371,25 @@ def test_too_few_file_descriptors_is_named_as_the_limit_it_is(tmp_path, s1_file,
     (line,) = error_lines(done.stderr)
     assert "Too many open files" in line and "a limit of this machine or account was reached (open files: ulimit -n)" \
         in line and "internal error" not in line, line
+
+
+def test_a_run_killed_at_its_cpu_time_limit_is_named_so(tmp_path, s1_file):
+    """``ulimit -t 1``: the guard blamed the controller FMU, in whose call the SIGKILL landed, and told the user to
+    isolate it; the manifest stayed 'running'."""
+    def limited() -> None:
+        resource.setrlimit(resource.RLIMIT_CPU, (1, 1))
+
+    out = tmp_path / "o"
+    done = subprocess.run([sys.executable, "-m", "orchestration.cli", "run", str(s1_file), "--stop", "400",
+                           "--no-plots", "--out", str(out)], capture_output=True, text=True, timeout=300,
+                          preexec_fn=limited)
+    assert done.returncode == 128 + signal.SIGKILL, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert line.startswith("error: the run's process was killed at its CPU-time limit (ulimit -t: 1 s;"), line
+    assert "--isolate" not in line
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "crashed" and manifest["fault"] == line.removeprefix("error: ")
+    assert (out / "signals.csv").read_text().startswith("time,")  # the rows streamed before the kill, if any
 
 
 def test_an_output_folder_removed_during_the_run_is_a_write_error_and_not_recreated(tmp_path, s1_file):

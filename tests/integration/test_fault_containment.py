@@ -228,9 +228,12 @@ def test_cli_in_process_exit_or_crash_is_named_and_tells_to_isolate(
     assert got == status, err
     assert error_lines(err) == [
         f"error: the run's process {how} inside fmi2DoStep of component 'controller' at t=1 s: an FMU hosted in the "
-        "master's process took the run down (on disk: the results streamed so far, the manifest still 'running'). "
+        "master's process took the run down (on disk: the results streamed so far). "
         "Run the component isolated (--isolate controller, or isolation = \"process\" in its scenario table) to "
         "contain such a fault: it is then reported with the results up to it."], err
+    # the manifest, 'running' when the process died, completed by the guard
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert manifest["status"] == "crashed" and manifest["fault"] == error_lines(err)[0].removeprefix("error: ")
     # the guard removes the dead run's temporary folder (its FMU extractions)
     assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
 
