@@ -17,7 +17,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from helpers import error_lines, read_csv, read_signals, run_cli, write_file
+from helpers import error_lines, read_signals, run_cli, write_file
 
 from orchestration import cli
 
