@@ -629,6 +629,7 @@ def _in_utf8_mode() -> None:
 
     if sys.flags.utf8_mode or locale.getencoding().lower().replace("-", "") == "utf8":
         return
+    os.environ["PYTHONUTF8"] = "1"  # and so the processes it starts (a sweep's runs, exec-started workers)
     with contextlib.suppress(OSError, AttributeError, ValueError):  # no way to start again: on as it is
         os.execv(sys.executable, [sys.executable, "-X", "utf8", *sys.orig_argv[1:]])
 
