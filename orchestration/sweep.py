@@ -559,6 +559,8 @@ def execute_run_process(run: RunSpec, timeout: float | None = None, tmp_root: st
     import sys
     import tempfile
 
+    from .process_exit import end_process_group
+
     start = time.perf_counter()
     root = tmp_root if tmp_root and Path(tmp_root).is_dir() else None
     tmp = Path(tempfile.mkdtemp(prefix=f"run-{run.run_id}-", dir=root))
@@ -576,6 +578,7 @@ def execute_run_process(run: RunSpec, timeout: float | None = None, tmp_root: st
                                     start_new_session=True)
             try:
                 code = proc.wait(timeout=timeout)
+                end_process_group(proc.pid)  # what its FMUs started and left running (the group's pid stays theirs)
             except BaseException as exc:  # the time limit, or the worker itself is being stopped
                 with contextlib.suppress(OSError):
                     os.killpg(proc.pid, signal.SIGKILL)

@@ -191,6 +191,22 @@ ALONE_OR_IN_A_GROUP = [pytest.param(["--isolate", "controller"], id="alone"),
                        pytest.param(["--isolate", "controller:w", "--isolate", "observer:w"], id="group")]
 
 
+def test_cli_a_sweep_ends_the_helper_processes_its_runs_fmus_left_running(
+        fault_controller: Path, tmp_path: Path, tmpdir_private: Path) -> None:
+    """Each sweep run's process leads a session of its own: what its FMU started and left is killed when it ends."""
+    (tmp_path / "base.toml").write_text(
+        f'[simulation]\nstop = 0.2\nstep = 0.01\n[components.c]\nfmu = "{fault_controller}"\n'
+        'start_values = { fault = "spawn", fail_time = 0.05 }\n')
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('[sweep]\nscenario = "base.toml"\nrun_seed_to = []\n[[parameters]]\nname = "c.hover"\n'
+                     'kind = "list"\nvalues = [1.0, 2.0]\n')
+    done = run_cli(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"],
+                   tmpdir_private)
+    assert done.returncode == 0, done.stderr
+    assert "2 runs (0 failed)" in done.stdout, done.stdout
+    assert processes_with(str(tmpdir_private)) == [] and list(tmpdir_private.iterdir()) == []
+
+
 @pytest.mark.parametrize("isolate", [pytest.param([], id="in-process"), *ALONE_OR_IN_A_GROUP])
 def test_cli_a_helper_process_an_fmu_left_running_is_ended_with_the_run(
         s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path, isolate: list[str]) -> None:
