@@ -193,11 +193,13 @@ class MasterAlgorithm:
     @staticmethod
     def _collect(system: System, nodes: dict[str, _Node], dtype: Mapping[tuple[str, str], np.dtype]) -> None:
         """Each node's reads (connected outputs, then recorded variables) and writes (connected inputs)."""
+        seen: set[tuple[str, str]] = set()  # (a list search made 20000 recorded outputs take minutes to set up)
         for ref in [c.src for c in system.connections] + list(system.recorded):
+            if (ref.component, ref.variable.name) in seen:
+                continue
+            seen.add((ref.component, ref.variable.name))
             node = nodes[ref.component]
-            reads = node.obj_reads if _by_value(ref.variable) else node.reads
-            if ref.variable not in reads:
-                reads.append(ref.variable)
+            (node.obj_reads if _by_value(ref.variable) else node.reads).append(ref.variable)
         for c in system.connections:
             node = nodes[c.dst.component]
             (node.obj_writes if _by_value(c.dst.variable) else node.writes).append(c.dst.variable)

@@ -155,7 +155,8 @@ def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, ro
                   replace=_replacements(args.replace), step=args.step, stop=args.stop, seed=args.seed,
                   **_loop_overrides(args))
     _isolate(sc, args.isolate, args.timeout)
-    out = args.out if args.out is not None else _default_out(sc, args.variant)
+    # absolute from here on: an in-process FMU that changes the working folder (os.chdir) cannot move the results
+    out = Path(args.out if args.out is not None else _default_out(sc, args.variant)).absolute()
     pacer = realtime.RealTimePacer(args.real_time) if args.real_time is not None else None
     # the output folder is checked, created and locked before any FMU is loaded; the default
     # folder of a scenario holds only its latest run
@@ -565,26 +566,53 @@ class _ReaderMayLeave:
     """A standard stream whose reader may leave early (``uuv-cosim run ... | head -1``): the first write or flush
     that finds the pipe closed (``BrokenPipeError``; Python ignores SIGPIPE) points the descriptor at /dev/null,
     and the command goes on as if nothing happened: a run completes, writes its results and exits with its own
-    status. Without this the summary's next line ended a finished run as an internal error (exit 1). What it
+    status. Without this the summary's next line ended a finished run as an internal error (exit 1); the same for
+    a descriptor an in-process FMU closed (``os.close(1)``: EBADF). What it
     writes is :func:`~orchestration.errors.terminal_safe` (an FMU's text cannot drive the terminal)."""
 
     def __init__(self, stream: TextIO) -> None:
         self._stream = stream
+        self._gone = False
+        self._identity = self._descriptor()
+
+    def _descriptor(self) -> tuple[int, int] | None:
+        """(device, inode) of the stream's descriptor now; None when closed."""
+        try:
+            st = os.fstat(self._stream.fileno())
+        except (OSError, ValueError):
+            return None
+        return st.st_dev, st.st_ino
+
+    def _elsewhere(self) -> bool:
+        """The descriptor was closed under the stream, and maybe reused by a file the command opened since (an
+        in-process FMU's ``os.close(1)``; the results' CSV took descriptor 1): write nothing more to it."""
+        if self._gone or self._descriptor() != self._identity:
+            self._gone = True
+        return self._gone
 
     def write(self, text: str) -> int:
+        if self._elsewhere():
+            return len(text)
         try:
             return self._stream.write(terminal_safe(text))
-        except BrokenPipeError:
-            self._reader_gone()
+        except OSError as exc:
+            self._reader_gone(exc)
             return len(text)
 
     def flush(self) -> None:
+        if self._elsewhere():
+            return
         try:
             self._stream.flush()
-        except BrokenPipeError:
-            self._reader_gone()
+        except OSError as exc:
+            self._reader_gone(exc)
 
-    def _reader_gone(self) -> None:
+    def _reader_gone(self, exc: OSError) -> None:
+        """The reader left (EPIPE), or an in-process FMU closed the descriptor (EBADF): /dev/null from now on."""
+        import errno
+
+        if not isinstance(exc, BrokenPipeError) and exc.errno != errno.EBADF:
+            raise exc
         null = os.open(os.devnull, os.O_WRONLY)
         try:
             os.dup2(null, self._stream.fileno())

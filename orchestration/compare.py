@@ -100,6 +100,7 @@ def compare_variants(
     scenarios = {_label(v): load_any(path, v, set_values=set_values, step=step, stop=stop) for v in names}
     if out_dir is None:
         out_dir, overwrite = Path("results") / "compare" / path.stem, True
+    out_dir = Path(out_dir).absolute()  # an in-process FMU that changes the working folder cannot move the results
     with outdir.claim(out_dir, overwrite=overwrite) as folder:
         _remove_emptied_folders(folder)
         return _compare_into(folder, path, scenarios, progress)

@@ -191,6 +191,24 @@ ALONE_OR_IN_A_GROUP = [pytest.param(["--isolate", "controller"], id="alone"),
                        pytest.param(["--isolate", "controller:w", "--isolate", "observer:w"], id="group")]
 
 
+@pytest.mark.parametrize("fault", ["close_streams", "chdir"])
+def test_cli_an_in_process_fmu_changing_the_process_state_loses_nothing(
+        s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path, fault: str) -> None:
+    """An in-process FMU that closes descriptors 1 and 2 (the summary's print was an internal error, or exit 2 with
+    nothing said) or changes the working folder (a relative --out lost every row: 'the output folder was removed')
+    while the run goes on: the run ends ok, with all its rows where it was asked to write them."""
+    work = tmp_path / "work"
+    work.mkdir()
+    args = _fault_args(s1_file, fault_controller, fault, Path("out"))  # relative: resolved in `work`
+    done = run_cli(args, tmpdir_private, cwd=work)
+    assert done.returncode == 0, done.stderr
+    manifest = json.loads((work / "out" / "manifest.json").read_text())
+    assert manifest["status"] == "ok"
+    names, data = read_csv(work / "out" / "signals.csv")  # nothing printed into it (descriptor 1 reused)
+    assert names[0] == "time" and data.shape[0] == 201
+    assert list(tmpdir_private.iterdir()) == []
+
+
 def test_cli_a_sweep_ends_the_helper_processes_its_runs_fmus_left_running(
         fault_controller: Path, tmp_path: Path, tmpdir_private: Path) -> None:
     """Each sweep run's process leads a session of its own: what its FMU started and left is killed when it ends."""

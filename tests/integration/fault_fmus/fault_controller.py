@@ -27,7 +27,7 @@ from pythonfmu.enums import Fmi2Status
 INPUTS = [("xhat", 12, "estimated state"), ("dhat", 6, "estimated lumped disturbance"),
           ("ref_pos", 4, "reference position and yaw"), ("ref_vel", 4, "reference velocity"),
           ("ref_acc", 4, "reference acceleration")]
-FAULTS = ("none", "discard", "raise", "nan", "exit", "signal", "hang", "spawn")
+FAULTS = ("none", "discard", "raise", "nan", "exit", "signal", "hang", "spawn", "close_streams", "chdir")
 
 
 class FaultController(Fmi2Slave):
@@ -46,8 +46,9 @@ class FaultController(Fmi2Slave):
         self.iterations = 0
         self.status = 0
         self.register_variable(String("fault", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                                      description="none, discard, raise, nan, exit, signal, hang or spawn "
-                                                  "(a helper process left running, the FMU going on)"))
+                                      description="none, discard, raise, nan, exit, signal, hang, spawn "
+                                                  "(a helper process left running, the FMU going on), close_streams "
+                                                  "(descriptors 1 and 2 closed) or chdir (to /), going on"))
         self.register_variable(Real("fail_time", causality=Fmi2Causality.parameter,
                                     variability=Fmi2Variability.fixed, description="failure time, s"))
         self.register_variable(Integer("exit_status", causality=Fmi2Causality.parameter,
@@ -83,6 +84,15 @@ class FaultController(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if self.fault == "none" or current_time + step_size <= self.fail_time + 1e-12:
             self._omega = [self.hover] * 4
+            return True
+        if self.fault in ("close_streams", "chdir"):  # the process's state changed under its host, once
+            if not getattr(self, "_done", False):
+                self._done = True
+                if self.fault == "chdir":
+                    os.chdir("/")
+                else:
+                    os.close(1)
+                    os.close(2)
             return True
         if self.fault == "spawn":  # as an FMU wrapping a tool starts its helper process, and never ends it
             if not getattr(self, "_helper", None):
