@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import os
 import signal
 import sys
 import threading
@@ -225,6 +226,8 @@ class Execution:
         """
         wall0 = _time.perf_counter()
         out = Path(out_dir) if out_dir is not None else None
+        umask = os.umask(0o022)  # restored after the loop: an in-process FMU's os.umask(0o777) made the results
+        os.umask(umask)          # written at the end (manifest, metrics, figures) unreadable (mode 0000)
         self.status, self.fault, self.steps_done, self.recorder = "ok", None, 0, None
         old_handler = None
         in_main = threading.current_thread() is threading.main_thread()
@@ -249,6 +252,7 @@ class Execution:
             self.fault = ResultsWriteError(exc, out, time=t)
             self.status = "write_error" if self.fault.writing else "fault"
         finally:
+            os.umask(umask)
             self.loop_time = _time.perf_counter() - self._loop_start if self._loop_start else 0.0
             if self._bar is not None:
                 self._bar.close()

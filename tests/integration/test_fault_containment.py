@@ -191,12 +191,12 @@ ALONE_OR_IN_A_GROUP = [pytest.param(["--isolate", "controller"], id="alone"),
                        pytest.param(["--isolate", "controller:w", "--isolate", "observer:w"], id="group")]
 
 
-@pytest.mark.parametrize("fault", ["close_streams", "chdir"])
+@pytest.mark.parametrize("fault", ["close_streams", "chdir", "umask"])
 def test_cli_an_in_process_fmu_changing_the_process_state_loses_nothing(
         s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path, fault: str) -> None:
     """An in-process FMU that closes descriptors 1 and 2 (the summary's print was an internal error, or exit 2 with
-    nothing said) or changes the working folder (a relative --out lost every row: 'the output folder was removed')
-    while the run goes on: the run ends ok, with all its rows where it was asked to write them."""
+    nothing said), changes the working folder (a relative --out lost every row: 'the output folder was removed')
+    or the umask, while the run goes on: the run ends ok, with all its rows where it was asked to write them."""
     work = tmp_path / "work"
     work.mkdir()
     args = _fault_args(s1_file, fault_controller, fault, Path("out"))  # relative: resolved in `work`
@@ -207,6 +207,8 @@ def test_cli_an_in_process_fmu_changing_the_process_state_loses_nothing(
     names, data = read_csv(work / "out" / "signals.csv")  # nothing printed into it (descriptor 1 reused)
     assert names[0] == "time" and data.shape[0] == 201
     assert list(tmpdir_private.iterdir()) == []
+    # (umask 0o777: the files written at the end had mode 0000, unreadable but for root)
+    assert all((p.stat().st_mode & 0o600) == 0o600 for p in (work / "out").iterdir() if p.is_file())
 
 
 def test_cli_a_sweep_ends_the_helper_processes_its_runs_fmus_left_running(
