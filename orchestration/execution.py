@@ -239,10 +239,11 @@ class Execution:
                 old_handler = signal.signal(signal.SIGINT, self._on_sigint)
             alg, events = self._start(out)
             self._loop(alg, events)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # (the execution's handler replaced: by an in-process FMU's SIG_IGN, say)
             self.status = "interrupted"
-            self.fault = SimulationInterrupted("interrupted (KeyboardInterrupt)",
-                                               time=self.algorithm.time(self.steps_done) if self.algorithm else None)
+            t = self.algorithm.time(self.steps_done) if self.algorithm else None
+            at = f" at t={t:.9g} s" if t is not None else ""
+            self.fault = SimulationInterrupted(f"interrupted ({signals.signal_name()}){at}", time=t)
         except SimulationInterrupted as exc:
             self.status, self.fault = "interrupted", exc
         except SimulationFault as exc:

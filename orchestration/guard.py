@@ -9,14 +9,15 @@ signal, or an exit status that is none of the command's own: 0, 1, 2, 129, 130, 
 one line naming the component, the call and the time, and says to isolate the component. The
 exit status is the child's (128 + the signal number for a signal).
 
-The parent forwards SIGINT (as :data:`orchestration.signals.FORWARDED_SIGINT`, which OSQP's solver
-cannot swallow), SIGTERM and SIGHUP to the child, which runs in a process group of its
-own (so that a Ctrl-C at the terminal reaches it once, through the parent) and dies with the
-parent (``PR_SET_PDEATHSIG``). The child has :data:`GRACE_S` (``UUV_COSIM_INTERRUPT_GRACE``) after the
-first such signal to stop, and the third kills it at once (SIGKILL): the way out of an FMU hung in the
-master's process; the guard then says where the run was stuck and completes its manifest (status
-``interrupted``), and the exit status is the interrupt's (130, 143, 129). ``UUV_COSIM_GUARD=0`` in
-the environment (or a platform without ``fork``) runs the work in the process itself.
+The parent forwards SIGINT, SIGTERM and SIGHUP to the child as the signals of
+:data:`orchestration.signals.FORWARDED` (which neither OSQP's solver nor an FMU ignoring SIGTERM swallows);
+the child runs in a process group of its own (so that a Ctrl-C at the terminal reaches it once, through the
+parent) and dies with the parent (``PR_SET_PDEATHSIG``). The child has :data:`GRACE_S`
+(``UUV_COSIM_INTERRUPT_GRACE``) after the first such signal to stop, and the third kills it at once
+(SIGKILL): the way out of an FMU hung in the master's process; the guard then says where the run was stuck
+and completes its manifest (status ``interrupted``), and the exit status is the interrupt's (130, 143, 129).
+``UUV_COSIM_GUARD=0`` in the environment (or a platform without ``fork``) runs the work in the process
+itself.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from .process_exit import end_process_group
-from .signals import FORWARDED_SIGINT, signal_name
+from .signals import FORWARDED, signal_name
 
 __all__ = ["GRACE_VARIABLE", "GUARD_VARIABLE", "OWN_STATUSES", "check_environment", "guarding", "register_manifest",
            "run_guarded", "traced"]
@@ -193,12 +194,17 @@ def traced(factory: Callable[[str, Any, Path], Any]) -> Callable[[str, Any, Path
     return make
 
 
-def _report_killed(why: str, signum: int, crumb: tuple, manifest: Path | None) -> None:
+def _report_killed(why: str, signum: int, crumb: tuple, manifest: Path | None, at_signal: tuple | None) -> None:
     """The work killed by the guard after an interrupt: one line (where it was stuck, what to do) and its
-    manifest, if it wrote one, completed (status ``interrupted``, the line as its fault)."""
+    manifest, if it wrote one, completed (status ``interrupted``, the line as its fault). A work that went on
+    stepping after the interrupt is said to have gone on, not to be hung (``at_signal``: the breadcrumb then)."""
     inside, t, component, call = crumb
     line = f"interrupted ({signal_name(signum)}), and the run did not stop ({why}): killed"
-    if inside:
+    if at_signal is not None and at_signal[1] != t:
+        line += (f" while it went on stepping (from t={at_signal[1]:.9g} s to t={t:.9g} s): something in its process, "
+                 "an in-process FMU, may have taken the interrupt over; the results streamed so far are on disk. "
+                 "Isolate the FMUs (--isolate all) so that none can")
+    elif inside:
         name = component.rstrip(b"\0").decode("utf-8", "replace")
         what = call.rstrip(b"\0").decode("utf-8", "replace")
         line += (f" inside {what} of component '{name}' at t={t:.9g} s, an FMU hung in the master's process; the "
@@ -309,6 +315,7 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
 
     _GUARDING = True
     received: list[int] = []
+    at_signal: list[tuple] = []  # where the work was at the first interrupt (the breadcrumb)
     killed: list[str] = []
 
     def kill(why: str) -> None:
@@ -322,10 +329,11 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
             kill("a third interrupt")
             return
         if len(received) == 1:  # the work has a grace period to stop (an FMU hung in its process never does)
+            at_signal.append(_CRUMB.unpack_from(shared, 0))
             signal.setitimer(signal.ITIMER_REAL, _grace())
-        # a SIGINT goes as FORWARDED_SIGINT, which no library swallows (OSQP takes SIGINT during a solve)
+        # each as a signal no library takes over (OSQP takes SIGINT during a solve; an FMU may ignore SIGTERM)
         with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, FORWARDED_SIGINT if signum == signal.SIGINT else signum)
+            os.kill(pid, FORWARDED.get(signum, signum))
 
     # a SIGHUP inherited as ignored (nohup: the user asked the command to outlive its terminal) stays ignored
     hangup = () if signal.getsignal(signal.SIGHUP) is signal.SIG_IGN else (signal.SIGHUP,)
@@ -340,7 +348,8 @@ def run_guarded(work: Callable[[], int], finish: Callable[[int], Any]) -> int:
     code = os.waitstatus_to_exitcode(st)
     shutil.rmtree(tmp, ignore_errors=True)
     if killed and code == -signal.SIGKILL:
-        _report_killed(killed[0], received[0], _CRUMB.unpack_from(shared, 0), _registered_manifest(shared))
+        _report_killed(killed[0], received[0], _CRUMB.unpack_from(shared, 0), _registered_manifest(shared),
+                       at_signal[0] if at_signal else None)
         return 128 + received[0]  # interrupted, as the user asked: 130 (SIGINT), 143 (SIGTERM), 129 (SIGHUP)
     if code not in OWN_STATUSES:
         _report(code, _CRUMB.unpack_from(shared, 0), _registered_manifest(shared), cpu)

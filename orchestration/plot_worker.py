@@ -251,9 +251,9 @@ def _serve(jobs_fd: int, reply_fd: int) -> None:
     It imports matplotlib at once when it has a core of its own (:func:`core_free`), else at the run's first
     step (the "prepare" message, which also builds the figures) or halfway through the loop if a core is free
     then; otherwise when the data arrive, as the run's own drawing would."""
-    from .signals import FORWARDED_SIGINT
+    from .signals import FORWARDED
 
-    for s in (signal.SIGINT, FORWARDED_SIGINT):
+    for s in (signal.SIGINT, *FORWARDED.values()):
         signal.signal(s, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from .isolation_worker import _die_with_parent

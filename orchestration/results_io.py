@@ -235,9 +235,9 @@ def _serve_rows(jobs_fd: int, reply_fd: int) -> None:
     import signal
 
     from .isolation_worker import _die_with_parent
-    from .signals import FORWARDED_SIGINT
+    from .signals import FORWARDED
 
-    for s in (signal.SIGINT, FORWARDED_SIGINT):
+    for s in (signal.SIGINT, *FORWARDED.values()):
         signal.signal(s, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _die_with_parent()

@@ -19,7 +19,7 @@ import signal
 import threading
 from typing import Any
 
-__all__ = ["FORWARDED_SIGINT", "exit_status", "install", "received", "reset", "signal_name"]
+__all__ = ["FORWARDED", "FORWARDED_SIGINT", "exit_status", "install", "received", "reset", "signal_name", "stands_for"]
 
 _RECEIVED: list[int] = []
 
@@ -28,10 +28,16 @@ FORWARDED_SIGINT = signal.SIGUSR1
 """How the command line's guard delivers a SIGINT to its run (:mod:`orchestration.guard`): a signal
 no library takes over. OSQP installs its own SIGINT handler during a solve and swallows a Ctrl-C that
 lands then (the run went on and ended "ok"); this one always reaches the handler in place."""
+FORWARDED: dict[int, int] = {signal.SIGINT: FORWARDED_SIGINT, signal.SIGTERM: signal.SIGUSR2,
+                             signal.SIGHUP: signal.SIGRTMIN + 1}
+"""The signal the guard delivers each interrupt it receives as: none an FMU is likely to take over (an in-process
+FMU that set SIGTERM to SIG_IGN swallowed a forwarded SIGTERM: the run went on, and was killed at the end of the
+grace period as if hung). Each is recorded as the interrupt it stands for."""
+_STANDS_FOR = {forwarded: original for original, forwarded in FORWARDED.items()}
 
 
 def _on_sigterm(signum: int, frame: Any) -> None:
-    _RECEIVED.append(signal.SIGINT if signum == FORWARDED_SIGINT else signum)
+    _RECEIVED.append(_STANDS_FOR.get(signum, signum))
     handler = signal.getsignal(signal.SIGINT)
     # a SIGINT ignored (inherited: a command started in the background by a non-interactive shell) does not make
     # SIGTERM and the guard's forwarded SIGINT ignored: both stop the command, as a KeyboardInterrupt
@@ -56,9 +62,15 @@ def install() -> None:
     signal.signal(signal.SIGXCPU, _on_sigterm)  # the soft CPU-time limit reached (ulimit -t, a batch scheduler's)
     if signal.getsignal(signal.SIGHUP) is not signal.SIG_IGN:
         signal.signal(signal.SIGHUP, _on_sigterm)
-    signal.signal(FORWARDED_SIGINT, _on_sigterm)
+    for forwarded in FORWARDED.values():
+        signal.signal(forwarded, _on_sigterm)
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, _record_sigint)
+
+
+def stands_for(signum: int) -> int:
+    """The interrupt a signal the guard forwarded stands for (:data:`FORWARDED`); any other signal itself."""
+    return _STANDS_FOR.get(signum, signum)
 
 
 def note(signum: int) -> None:

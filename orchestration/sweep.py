@@ -866,7 +866,7 @@ class _Interrupts:
     def _on_deferred(self, signum: int, frame: Any) -> None:
         from . import signals
 
-        signals.note(signal.SIGINT if signum == signals.FORWARDED_SIGINT else signum)
+        signals.note(signals.stands_for(signum))
         self.requested = True
 
     @contextlib.contextmanager
@@ -876,12 +876,12 @@ class _Interrupts:
         Meanwhile SIGTERM, SIGHUP and the guard's forwarded SIGINT (whose handlers would find SIGINT ignored)
         are recorded and set ``requested``.
         """
-        from .signals import FORWARDED_SIGINT
+        from .signals import FORWARDED
 
         if signal.SIGINT not in self._old:  # not the main thread: no handler of ours, none to change
             yield
             return
-        saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP, FORWARDED_SIGINT)}
+        saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP, *FORWARDED.values())}
         for s, handler in saved.items():
             if callable(handler):  # installed by orchestration.signals: keep their meaning
                 signal.signal(s, self._on_deferred)

@@ -191,6 +191,34 @@ ALONE_OR_IN_A_GROUP = [pytest.param(["--isolate", "controller"], id="alone"),
                        pytest.param(["--isolate", "controller:w", "--isolate", "observer:w"], id="group")]
 
 
+@pytest.mark.parametrize("sent", ["SIGTERM", "SIGINT"])
+def test_cli_an_in_process_fmu_ignoring_sigterm_does_not_swallow_it(
+        s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path, sent: str) -> None:
+    """An in-process FMU sets SIGINT and SIGTERM to SIG_IGN: the guard forwarded SIGTERM as itself, which it dropped
+    (the run went on, ended ok, or was killed at the end of the grace period as 'an FMU hung' in another
+    component). Every interrupt now reaches the run as a signal of its own (orchestration.signals.FORWARDED)."""
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    args = [*_fault_args(s1_file, fault_controller, "ignore_signals", out), "--stop", "8", "--real-time", "2"]
+    proc = start_cli(args, tmpdir_private, env={"UUV_COSIM_INTERRUPT_GRACE": "15"})
+    signals_file = out / "signals.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and not (
+            signals_file.is_file() and len(signals_file.read_text().splitlines()) > 150):  # past t = 1 s
+        time.sleep(0.1)
+    assert proc.poll() is None, proc.communicate()[1]
+    signum = getattr(signal, sent)
+    os.kill(proc.pid, signum)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signum, err
+    (line,) = error_lines(err)
+    assert line.startswith(f"error: interrupted ({sent}) at t="), line
+    assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
+    assert list(tmpdir_private.iterdir()) == [] and processes_with(str(tmpdir_private)) == []
+
+
 @pytest.mark.parametrize("fault", ["close_streams", "chdir", "umask"])
 def test_cli_an_in_process_fmu_changing_the_process_state_loses_nothing(
         s1_file: Path, fault_controller: Path, tmp_path: Path, tmpdir_private: Path, fault: str) -> None:

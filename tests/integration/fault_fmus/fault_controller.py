@@ -27,7 +27,8 @@ from pythonfmu.enums import Fmi2Status
 INPUTS = [("xhat", 12, "estimated state"), ("dhat", 6, "estimated lumped disturbance"),
           ("ref_pos", 4, "reference position and yaw"), ("ref_vel", 4, "reference velocity"),
           ("ref_acc", 4, "reference acceleration")]
-FAULTS = ("none", "discard", "raise", "nan", "exit", "signal", "hang", "spawn", "close_streams", "chdir", "umask")
+FAULTS = ("none", "discard", "raise", "nan", "exit", "signal", "hang", "spawn", "close_streams", "chdir", "umask",
+          "ignore_signals")
 
 
 class FaultController(Fmi2Slave):
@@ -48,8 +49,8 @@ class FaultController(Fmi2Slave):
         self.register_variable(String("fault", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                                       description="none, discard, raise, nan, exit, signal, hang, spawn "
                                                   "(a helper process left running, the FMU going on), close_streams "
-                                                  "(descriptors 1 and 2 closed), chdir (to /) or umask (0o777), "
-                                                  "going on"))
+                                                  "(descriptors 1 and 2 closed), chdir (to /), umask (0o777) or "
+                                                  "ignore_signals (SIGINT and SIGTERM), going on"))
         self.register_variable(Real("fail_time", causality=Fmi2Causality.parameter,
                                     variability=Fmi2Variability.fixed, description="failure time, s"))
         self.register_variable(Integer("exit_status", causality=Fmi2Causality.parameter,
@@ -86,13 +87,16 @@ class FaultController(Fmi2Slave):
         if self.fault == "none" or current_time + step_size <= self.fail_time + 1e-12:
             self._omega = [self.hover] * 4
             return True
-        if self.fault in ("close_streams", "chdir", "umask"):  # the process's state changed under its host, once
+        if self.fault in ("close_streams", "chdir", "umask", "ignore_signals"):  # the process's state, changed once
             if not getattr(self, "_done", False):
                 self._done = True
                 if self.fault == "chdir":
                     os.chdir("/")
                 elif self.fault == "umask":
                     os.umask(0o777)
+                elif self.fault == "ignore_signals":
+                    signal.signal(signal.SIGINT, signal.SIG_IGN)
+                    signal.signal(signal.SIGTERM, signal.SIG_IGN)
                 else:
                     os.close(1)
                     os.close(2)
