@@ -141,9 +141,11 @@ class RealTimePacer:
         if worst <= self.warn_behind:
             return []
         overruns = int(np.count_nonzero(self.lateness[:n] > 0.0))
+        took, due = self.t_end - self.t_wall0, n * self.period
+        whole = (f"the stepping took {took:.3f} s instead of {due:.3f} s" if took - due > 5e-4 else
+                 f"the stepping as a whole kept to its {due:.3f} s (the late steps caught up)")
         return [f"real-time x{self.factor:g} not kept up: {overruns} of {n} steps overran their deadline "
-                f"(worst {worst:.3g} s late, period {self.period * 1e3:.3g} ms); the stepping took "
-                f"{self.t_end - self.t_wall0:.3f} s instead of {n * self.period:.3f} s"]
+                f"(worst {worst:.3g} s late, period {self.period * 1e3:.3g} ms); {whole}"]
 
 
 MIN_FACTOR = 1e-6

@@ -162,3 +162,19 @@ def test_cli_warns_in_one_line_when_not_keeping_up(slow_fmu, tmp_path, capsys) -
                  str(tmp_path / "out"), "--no-progress"]) == 0
     err = capsys.readouterr().err.splitlines()
     assert [line for line in err if line.startswith("warning: real-time x1 not kept up: 60 of 60 steps")], err
+
+
+def test_late_steps_that_caught_up_are_not_said_to_have_taken_longer():
+    """The warning read "the stepping took 10.000 s instead of 10.000 s" when late steps caught up."""
+    from orchestration.realtime import RealTimePacer
+
+    pacer = RealTimePacer(1.0, warn_behind=0.5, clock=lambda: 0.0)
+    pacer.start(0.01, 1000)
+    pacer.lateness[:] = 0.0
+    pacer.lateness[10] = 0.8  # one step 0.8 s late, the schedule met in the end
+    pacer.steps, pacer.t_end = 1000, 10.0
+    (line,) = pacer.warnings()
+    assert line.endswith("the stepping as a whole kept to its 10.000 s (the late steps caught up)"), line
+    pacer.t_end = 12.5
+    (line,) = pacer.warnings()
+    assert line.endswith("the stepping took 12.500 s instead of 10.000 s"), line
