@@ -237,8 +237,9 @@ class Execution:
             if in_main:
                 signals.reset()  # the interrupt message names the signal received during this run
                 old_handler = signal.signal(signal.SIGINT, self._on_sigint)
-            alg, events = self._start(out)
-            self._loop(alg, events)
+            with signals.stopping_with(self._on_sigint):  # (whatever an in-process FMU makes of SIGINT)
+                alg, events = self._start(out)
+                self._loop(alg, events)
         except KeyboardInterrupt:  # (the execution's handler replaced: by an in-process FMU's SIG_IGN, say)
             self.status = "interrupted"
             t = self.algorithm.time(self.steps_done) if self.algorithm else None

@@ -15,11 +15,14 @@ handled as SIGINT.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
+from collections.abc import Callable, Iterator
 from typing import Any
 
-__all__ = ["FORWARDED", "FORWARDED_SIGINT", "exit_status", "install", "received", "reset", "signal_name", "stands_for"]
+__all__ = ["FORWARDED", "FORWARDED_SIGINT", "exit_status", "install", "received", "reset", "signal_name", "stands_for",
+           "stopping_with"]
 
 _RECEIVED: list[int] = []
 
@@ -36,8 +39,28 @@ grace period as if hung). Each is recorded as the interrupt it stands for."""
 _STANDS_FOR = {forwarded: original for original, forwarded in FORWARDED.items()}
 
 
+_STOPPERS: list[Callable[[int, Any], None]] = []
+"""The handlers of the runs under way (:func:`stopping_with`), latest last: an interrupt goes to the latest."""
+
+
+@contextlib.contextmanager
+def stopping_with(handler: Callable[[int, Any], None]) -> Iterator[None]:
+    """Within: SIGTERM, SIGHUP, SIGXCPU and the guard's forwarded interrupts call ``handler`` (a run's: it sets a
+    flag, the run stops at the end of its step) whatever handles SIGINT then. An in-process FMU that set SIGINT
+    to SIG_IGN made them raise KeyboardInterrupt instead, which could land inside another in-process pythonfmu
+    FMU's doStep and be reported as that FMU's fatal error."""
+    _STOPPERS.append(handler)
+    try:
+        yield
+    finally:
+        _STOPPERS.remove(handler)
+
+
 def _on_sigterm(signum: int, frame: Any) -> None:
     _RECEIVED.append(_STANDS_FOR.get(signum, signum))
+    if _STOPPERS:
+        _STOPPERS[-1](signal.SIGINT, frame)
+        return
     handler = signal.getsignal(signal.SIGINT)
     # a SIGINT ignored (inherited: a command started in the background by a non-interactive shell) does not make
     # SIGTERM and the guard's forwarded SIGINT ignored: both stop the command, as a KeyboardInterrupt

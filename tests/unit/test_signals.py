@@ -98,3 +98,20 @@ def test_a_hangup_ignored_by_nohup_stays_ignored() -> None:
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0
     assert out.strip() == "KeyboardInterrupt SIGTERM 143"
+
+
+def test_a_run_under_way_gets_the_interrupt_whatever_handles_sigint() -> None:
+    """An in-process FMU set SIGINT to SIG_IGN: SIGTERM then raised KeyboardInterrupt wherever the main thread was,
+    inside another pythonfmu FMU's doStep once (reported as that FMU's fatal error). Within stopping_with the run's
+    own handler gets it, and nothing is raised."""
+    script = SCRIPT.replace('if mode == "handler":', 'if mode == "stopper":\n'
+                            '    signal.signal(signal.SIGINT, signal.SIG_IGN)\n'
+                            '    within = signals.stopping_with(lambda s, f: flagged.append(int(s)))\n'
+                            '    within.__enter__()\n'
+                            'if mode == "handler":')
+    proc = subprocess.Popen([sys.executable, "-c", script, "stopper"], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0
+    assert out.strip() == f"flagged [{int(signal.SIGINT)}] SIGTERM 143"
