@@ -613,13 +613,14 @@ class _ReaderMayLeave:
 
         if not isinstance(exc, BrokenPipeError) and exc.errno != errno.EBADF:
             raise exc
-        null = os.open(os.devnull, os.O_WRONLY)
+        null = os.open(os.devnull, os.O_WRONLY)  # the descriptor kept taken: no file the command opens gets it
         try:
             os.dup2(null, self._stream.fileno())
         finally:
             os.close(null)
         with contextlib.suppress(OSError, ValueError):
             self._stream.flush()  # what was buffered goes to /dev/null now
+        self._gone = True
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._stream, name)
@@ -690,14 +691,15 @@ def _matplotlib_home() -> None:
     matplotlib printed two lines without ``warning:`` on every run and rebuilt its font cache each time (+0.9 s)."""
     if os.environ.get("MPLCONFIGDIR"):
         return
+    xdg = os.environ.get("XDG_CONFIG_HOME")
     try:
-        home = Path(os.environ["XDG_CONFIG_HOME"]) if os.environ.get("XDG_CONFIG_HOME") else Path.home()
+        home = Path(xdg) if xdg else Path.home()
+        config = (home if xdg else home / ".config") / "matplotlib"
         if home.is_dir():  # (a home that does not exist is never created)
-            config = (home if os.environ.get("XDG_CONFIG_HOME") else home / ".config") / "matplotlib"
             config.mkdir(parents=True, exist_ok=True)  # as matplotlib would
             if os.access(config, os.W_OK | os.X_OK):
                 return
-    except (OSError, RuntimeError, KeyError):  # (no home to be found)
+    except (OSError, RuntimeError):  # (no home to be found)
         pass
     import tempfile
 

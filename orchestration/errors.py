@@ -255,10 +255,11 @@ class ResultsWriteError(SimulationFault):
 
     def __init__(self, exc: OSError | str, folder: str | Path | None = None, *, time: float | None = None) -> None:
         limit = machine_limit(exc) if isinstance(exc, OSError) else None
-        if limit is not None and (exc.filename is None or folder is None  # type: ignore[union-attr]
-                                  or not str(exc.filename).startswith(str(folder))):  # type: ignore[union-attr]
+        ours = (isinstance(exc, OSError) and exc.filename is not None and folder is not None
+                and Path(str(exc.filename)).is_relative_to(folder))
+        self.writing = limit is None or ours  # the results' own write failed (not a limit reached elsewhere)
+        if not self.writing:
             text = f"the run stopped: {limit}"  # not a write of the results (a library's file, a process)
-            self.writing = False
         elif isinstance(exc, OSError):
             what = exc.strerror or type(exc).__name__
             where = f"{exc.filename}: " if exc.filename else (f"{folder}: " if folder else "")
@@ -267,8 +268,11 @@ class ResultsWriteError(SimulationFault):
             text = exc
         super().__init__(text, time=time)
 
-    writing = True
-    """The results' own write failed (status ``write_error``); False: a limit reached elsewhere (status ``fault``)."""
+    @property
+    def status(self) -> str:
+        """The run's status: ``write_error`` when the results' own write failed, ``fault`` for a limit of the machine
+        reached elsewhere (:attr:`writing`)."""
+        return "write_error" if self.writing else "fault"
 
 
 _LIMITS = {"EMFILE": "open files: ulimit -n", "ENFILE": "open files of the whole system",

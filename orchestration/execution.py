@@ -252,7 +252,7 @@ class Execution:
         except OSError as exc:  # the results' streaming or the manifest (a full disk, a size limit, a removed folder)
             t = self.algorithm.time(self.steps_done) if self.algorithm else None
             self.fault = ResultsWriteError(exc, out, time=t)
-            self.status = "write_error" if self.fault.writing else "fault"
+            self.status = self.fault.status
         finally:
             os.umask(umask)
             self.loop_time = _time.perf_counter() - self._loop_start if self._loop_start else 0.0
@@ -265,8 +265,8 @@ class Execution:
         try:
             return self._results(self.recorder, self.status, self.fault, self.steps_done, wall, out_dir)
         except OSError as exc:  # the results written at the end: the manifest says so, if it can be written
-            fault = ResultsWriteError(exc, out)
-            self.status, self.fault = ("write_error" if fault.writing else "fault"), fault
+            self.fault = fault = ResultsWriteError(exc, out)
+            self.status = fault.status
             return self._results(self.recorder, self.status, fault, self.steps_done, wall, out_dir, write=False)
 
     def _start(self, out: Path | None) -> tuple[MasterAlgorithm, EventSchedule]:

@@ -23,7 +23,6 @@ itself.
 from __future__ import annotations
 
 import contextlib
-import math
 import mmap
 import os
 import shutil
@@ -78,13 +77,18 @@ def _registered_manifest(shared: mmap.mmap) -> Path | None:
     return Path(os.fsdecode(raw)) if raw else None
 
 
+def _grace_value(text: str) -> float | None:
+    """s of a :data:`GRACE_VARIABLE` value, or None when it is not a number > 0 and < 1e6."""
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    return value if 0 < value < 1e6 else None
+
+
 def _grace() -> float:
     """s of :data:`GRACE_VARIABLE` (checked by :func:`check_environment`), or :data:`GRACE_S`."""
-    try:
-        value = float(os.environ.get(GRACE_VARIABLE) or GRACE_S)
-    except ValueError:
-        return GRACE_S
-    return value if 0 < value < 1e6 else GRACE_S
+    return _grace_value(os.environ.get(GRACE_VARIABLE, "")) or GRACE_S
 
 
 GUARD_VARIABLE = "UUV_COSIM_GUARD"
@@ -98,14 +102,9 @@ def check_environment() -> None:
     from .errors import ScenarioError
 
     grace = os.environ.get(GRACE_VARIABLE, "").strip()
-    if grace:
-        try:
-            value = float(grace)
-        except ValueError:
-            value = math.nan
-        if not 0 < value < 1e6:
-            raise ScenarioError(f"environment variable set to {grace!r}; expected a number of seconds > 0 and "
-                                "< 1e6", variable=GRACE_VARIABLE)
+    if grace and _grace_value(grace) is None:
+        raise ScenarioError(f"environment variable set to {grace!r}; expected a number of seconds > 0 and < 1e6",
+                            variable=GRACE_VARIABLE)
     guard = os.environ.get(GUARD_VARIABLE, "").strip()
     if guard not in ("", "0", "1"):
         raise ScenarioError(f"environment variable set to {guard!r}; expected 0 (no guard) or 1",
@@ -221,13 +220,13 @@ def _complete_manifest(manifest: Path | None, status: str, line: str) -> None:
         return
     import json
 
+    from .observers import write_json
+
     with contextlib.suppress(OSError, ValueError):
         data = json.loads(manifest.read_text(encoding="utf-8"))
         if data.get("status") == "running":
             data.update(status=status, fault=line)
-            part = manifest.with_name(f".{manifest.name}.{os.getpid()}.part")
-            part.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-            os.replace(part, manifest)
+            write_json(manifest, data)  # (atomically)
 
 
 def _cpu_limit_reached(code: int, cpu: float) -> str | None:

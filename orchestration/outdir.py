@@ -193,16 +193,17 @@ def _prepare(path: Path) -> tuple[Path, list[Path]]:
         raise OutputFolderError(f"output folder cannot be used: {exc.strerror or exc}", file=str(folder)) from exc
 
 
+_NOWHERE = "a symbolic link that leads nowhere (a loop, or a missing target)"
+
+
 def _create(folder: Path) -> tuple[Path, list[Path]]:
     if folder.is_symlink() and not folder.exists():
-        raise OutputFolderError("output folder is a symbolic link that leads nowhere (a loop, or a missing target)",
-                                file=str(folder))
+        raise OutputFolderError(f"output folder is {_NOWHERE}", file=str(folder))
     if folder.exists() and not folder.is_dir():
         raise OutputFolderError("output folder is an existing file; choose a folder", file=str(folder))
     blocker = _first_file_ancestor(folder)
     if blocker is not None:
-        what = ("a symbolic link that leads nowhere (a loop, or a missing target)"
-                if blocker.is_symlink() and not blocker.exists() else "a file")
+        what = _NOWHERE if blocker.is_symlink() and not blocker.exists() else "a file"
         raise OutputFolderError(f"output folder cannot be created: {blocker} is {what}", file=str(folder))
     missing = [p for p in (folder, *folder.parents) if not p.exists()]
     try:

@@ -57,7 +57,7 @@ def stopping_with(handler: Callable[[int, Any], None]) -> Iterator[None]:
 
 
 def _on_sigterm(signum: int, frame: Any) -> None:
-    _RECEIVED.append(_STANDS_FOR.get(signum, signum))
+    _RECEIVED.append(stands_for(signum))
     if _STOPPERS:
         _STOPPERS[-1](signal.SIGINT, frame)
         return

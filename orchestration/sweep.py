@@ -554,7 +554,6 @@ def execute_run_process(run: RunSpec, timeout: float | None = None, tmp_root: st
     """
     import os
     import shutil
-    import signal
     import subprocess
     import sys
     import tempfile
@@ -580,8 +579,7 @@ def execute_run_process(run: RunSpec, timeout: float | None = None, tmp_root: st
                 code = proc.wait(timeout=timeout)
                 end_process_group(proc.pid)  # what its FMUs started and left running (the group's pid stays theirs)
             except BaseException as exc:  # the time limit, or the worker itself is being stopped
-                with contextlib.suppress(OSError):
-                    os.killpg(proc.pid, signal.SIGKILL)
+                end_process_group(proc.pid)
                 proc.wait()
                 if not isinstance(exc, subprocess.TimeoutExpired):
                     raise

@@ -320,6 +320,12 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 
 
 @pytest.fixture(scope="session")
+def fmus(reference_fmu_files: dict[tuple[str, str], Path]) -> dict[tuple[str, str], Path]:
+    """:func:`reference_fmu_files`, by the name the tests of foreign FMUs use."""
+    return reference_fmu_files
+
+
+@pytest.fixture(scope="session")
 def reference_fmu_files(request: pytest.FixtureRequest) -> dict[tuple[str, str], Path]:
     """The Modelica Reference-FMUs for FMI 1.0, 2.0 and 3.0, compiled once (``c_fmus.reference_fmus``, kept in
     pytest's cache): ``{(model, version): fmu}``."""

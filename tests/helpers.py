@@ -199,7 +199,8 @@ def gain_description_fmu(path: Path, *, guid: str = "{00000000-0000-0000-0000-00
     return path
 
 
-def write_file(path: Path, text: str) -> Path:
-    """``text`` written to ``path`` (a scenario, a sweep file); returns ``path``."""
+def write_file(folder: Path, text: str, name: str = "s.toml") -> Path:
+    """``text`` written to ``folder / name`` (a scenario, a sweep file); returns the file."""
+    path = folder / name
     path.write_text(text)
     return path

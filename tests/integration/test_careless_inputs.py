@@ -17,20 +17,12 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from helpers import error_lines, read_signals, run_cli, write_file
+from helpers import error_lines, read_signals, run_cli
+from helpers import write_file as write
 
 from orchestration import cli
 
 pytestmark = pytest.mark.integration
-
-@pytest.fixture(scope="module")
-def fmus(reference_fmu_files) -> dict[tuple[str, str], Path]:
-    return reference_fmu_files
-
-
-def write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
-    return write_file(tmp_path / name, text)
-
 
 def feedthrough(tmp_path: Path, fmus, extra: str = "", start: str = "") -> Path:
     """An FMI 3.0 Feedthrough ``f`` alone for 1 s at 0.1 s, with ``start`` values and ``extra`` tables."""

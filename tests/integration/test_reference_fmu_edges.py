@@ -23,22 +23,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import error_lines, run_cli, write_file
+from helpers import error_lines, run_cli
+from helpers import write_file as write
 
 import orchestration
 from orchestration import fmi1_capabilities
 from orchestration.interface import read_model_description
 
 pytestmark = pytest.mark.integration
-
-
-@pytest.fixture(scope="module")
-def fmus(reference_fmu_files) -> dict[tuple[str, str], Path]:
-    return reference_fmu_files
-
-
-def write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
-    return write_file(tmp_path / name, text)
 
 
 def alone(tmp_path: Path, fmu: Path) -> Path:

@@ -94,11 +94,6 @@ to = "b.Int32_input"
 """
 
 
-@pytest.fixture(scope="module")
-def fmus(reference_fmu_files: dict[tuple[str, str], Path]) -> dict[tuple[str, str], Path]:
-    return reference_fmu_files
-
-
 def _schema():
     import fmpy
     from lxml import etree
