@@ -1,4 +1,5 @@
-"""``uuv-cosim`` as the console script runs it, printing the wall-clock time of the master's first step.
+"""``uuv-cosim`` as the console script runs it (:func:`orchestration.program.entry`), printing the wall-clock time
+of the master's first step.
 
 Usage: python bench/_first_step.py run SCENARIO [OPTIONS]   (the arguments of ``uuv-cosim``)
 
@@ -12,7 +13,11 @@ from __future__ import annotations
 import sys
 import time
 
-from orchestration import execution
+from orchestration import program
+
+program.one_blas_thread_by_default()  # before numpy loads, as the console script's entry does
+
+from orchestration import execution  # noqa: E402
 
 _loop = getattr(execution.Execution, "_loop", None)
 if _loop is None:
@@ -27,7 +32,5 @@ def _timed_loop(self, *args, **kwargs):  # type: ignore[no-untyped-def]
 
 execution.Execution._loop = _timed_loop  # type: ignore[method-assign]
 
-from orchestration.cli import entry  # noqa: E402
-
 sys.argv = ["uuv-cosim", *sys.argv[1:]]
-entry()
+program.entry()

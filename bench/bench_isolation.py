@@ -74,7 +74,8 @@ def fleet_file(folder: Path) -> Path:
 
 def _command() -> list[str]:
     script = Path(sys.executable).parent / "uuv-cosim"
-    return [str(script)] if script.exists() else [sys.executable, "-c", "from orchestration.cli import entry; entry()"]
+    fallback = [sys.executable, "-c", "from orchestration.program import entry; entry()"]
+    return [str(script)] if script.exists() else fallback
 
 
 def whole_command(out: Path, algorithm: str, isolate: str | Sequence[str] | None, placement: str,

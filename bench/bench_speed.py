@@ -139,10 +139,13 @@ def bench_tools(tmp: Path, repeats: int) -> dict[str, list[float]]:
 def bench_inprocess(repeats: int) -> tuple[dict[str, list[tuple[float, float]]], Any]:
     """Orchestrated S1 (FMUs, nothing written) against components.closed_loop.simulate, one process.
 
-    With one BLAS thread for the BLAS loaded from here on (scipy's), as ``uuv-cosim`` runs (orchestration.cli.entry),
-    unless the environment chose."""
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
+    With one BLAS thread, as ``uuv-cosim`` runs (orchestration.program), unless the environment chose: the
+    variables for the BLAS loaded from here on (scipy's), threadpoolctl for numpy's, loaded by this module."""
+    from orchestration import program
+    from orchestration.placement import one_blas_thread
+
+    if program.one_blas_thread_by_default():
+        one_blas_thread()
     from components.closed_loop import scenario, simulate
     from components.mpc import Mpc
     from components.observer import ExtendedStateObserver
@@ -462,6 +465,8 @@ import os, sys, time
 def mark(label):
     os.write(2, f"TIMELINE {label} {time.time():.6f}\n".encode())
 mark("interpreter")
+from orchestration import program
+program.one_blas_thread_by_default()  # before numpy loads, as the console script's entry does
 from orchestration import cli, execution, observers, plot_worker, report
 mark("imports")
 def wrap(owner, name, label, before=None):
@@ -495,7 +500,7 @@ def leave(*args, **kwargs):
     exit_process(*args, **kwargs)
 cli.exit_process = leave
 sys.argv = ["uuv-cosim", *sys.argv[1:]]
-cli.entry()
+program.entry()
 """
 
 

@@ -17,6 +17,8 @@ Python API::
     result.status, result.time, result.signals["plant.x"], result.metrics
 """
 
+from typing import TYPE_CHECKING, Any
+
 from . import fmpy_lean
 from .errors import (
                      FMUCallError,
@@ -26,14 +28,42 @@ from .errors import (
                      SimulationFault,
                      SimulationInterrupted,
 )
-from .execution import Execution, RunResult, run
-from .interface import FMUInterface, load_interface
-from .scenario import Scenario, apply_overrides, apply_variant, load_scenario, parse_scenario
-from .system import System, build_system
 
 # before anything imports fmpy (no module of this package does at its import): fmpy's package without its eager
 # imports, which a run does not need (fmpy_lean's docstring)
 fmpy_lean.install()
+
+# The rest of the API is imported when first used (PEP 562), so that importing the package loads neither numpy
+# nor fmpy: the ``uuv-cosim`` program (:mod:`.program`) chooses the BLAS threads before numpy loads its OpenBLAS.
+_LAZY = {
+    "Execution": "execution", "RunResult": "execution", "run": "execution",
+    "FMUInterface": "interface", "load_interface": "interface",
+    "Scenario": "scenario", "apply_overrides": "scenario", "apply_variant": "scenario", "load_scenario": "scenario",
+    "parse_scenario": "scenario",
+    "System": "system", "build_system": "system",
+}
+
+if TYPE_CHECKING:
+    from .execution import Execution, RunResult, run
+    from .interface import FMUInterface, load_interface
+    from .scenario import Scenario, apply_overrides, apply_variant, load_scenario, parse_scenario
+    from .system import System, build_system
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'orchestration' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
     "Execution",

@@ -38,7 +38,7 @@ from typing import Any, TextIO
 
 # compare, osp, plots, preflight, report, ssp and sweep are imported by the commands that use them (issue 13:
 # a run's start-up pays only for what it runs)
-from . import checks, guard, isolation, observers, outdir, plot_worker, realtime, signals
+from . import checks, guard, isolation, observers, outdir, placement, plot_worker, program, realtime, signals
 from .errors import ScenarioError, ScenarioWarning, machine_limit, printable, terminal_safe
 from .interface import binary_name, load_interface
 from .names import compress_names
@@ -667,11 +667,7 @@ def entry() -> None:
     """The ``uuv-cosim`` program: :func:`main` under the guard (:mod:`orchestration.guard`: a run killed
     by an in-process FMU is reported, naming it), then :func:`~orchestration.process_exit.exit_process`."""
     _in_utf8_mode()
-    # one BLAS thread unless the user chose, as in a sweep's runs (issue 13): OpenBLAS's threads spin on the
-    # FMUs' small products (S1 --no-plots: 1.4 -> 1.1 s wall, 1.6 -> 1.0 s CPU on 2 cores); it reaches the BLAS
-    # loaded from here on (scipy's, by the FMUs), not numpy's, loaded with orchestration
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
+    _one_blas_thread()
     _matplotlib_home()
     _standard_descriptors()
     status = EXIT_INVALID
@@ -683,6 +679,14 @@ def entry() -> None:
             status = guard.run_guarded(_main_status, exit_process)
     finally:
         exit_process(status, hosted_fmus=not guard.guarding())
+
+
+def _one_blas_thread() -> None:
+    """One BLAS thread unless the user chose, as in a sweep's runs (issue 13; :mod:`.program`, which sets it before
+    numpy loads when ``uuv-cosim`` starts). Here, after numpy, for ``python -m orchestration.cli`` and callers of
+    :func:`entry`: the variables reach the BLAS loaded from now on (scipy's), threadpoolctl the loaded one."""
+    if program.one_blas_thread_by_default():
+        placement.one_blas_thread()
 
 
 def _matplotlib_home() -> None:

@@ -192,11 +192,14 @@ def _ahead_processes(members: Sequence[IsolatedSlave]) -> list[tuple[int, list[I
     return [(pid, ms) for pid, ms in _by_process(members).items() if all(m.ahead for m in ms)]
 
 
-def _one_blas_thread() -> Any:
-    """Limit the BLAS libraries loaded in the master to one thread (threadpoolctl): the limiter, or None.
+def one_blas_thread() -> Any:
+    """Limit the BLAS libraries loaded in this process to one thread (threadpoolctl): the limiter, or None.
 
     The master placed on one CPU gains nothing from the BLAS threads of its in-process FMUs, which
-    spin on the other CPUs between calls (OpenBLAS: every step, so for the whole run).
+    spin on the other CPUs between calls (OpenBLAS: every step, so for the whole run); nor does the
+    command's process, whose numpy loaded its OpenBLAS before ``uuv-cosim`` could set
+    ``OPENBLAS_NUM_THREADS`` (``orchestration.cli.entry``). Call it where the libraries' thread pools
+    already run (the process that imported them): in a forked child, limiting them started their pools.
     """
     try:
         from threadpoolctl import threadpool_limits
@@ -314,7 +317,7 @@ class _Group:
                         m._spread = m._host.solo  # a process of its own polls its control block (isolation_worker)
                     self.spread_out.extend(members)
         if self.spread_out:
-            self.blas = _one_blas_thread()
+            self.blas = one_blas_thread()
 
     def _ticks(self) -> int:
         """CPU time of the master and the members' workers so far, clock ticks."""
