@@ -8,7 +8,7 @@ INSTALLED := $(VENV)/.installed
 FMU_SOURCES := $(wildcard fmus/*.py) $(wildcard components/*.py) $(wildcard components/native/*.py) fmus/requirements.txt \
   $(wildcard fmus/native_plant/*.py fmus/native_plant/*.[ch])
 KERNEL := components/native/libuuvplant.so
-CLI := $(PY) -m orchestration.cli
+CLI := $(VENV)/bin/uuv-cosim
 
 .PHONY: setup system-packages fmus test lint bench demo compare study sweep tuning clean
 
