@@ -51,11 +51,16 @@ if TYPE_CHECKING:
 
 
 def __getattr__(name: str) -> Any:
+    """A name of the API (:data:`_LAZY`), or a submodule (``orchestration.execution`` after ``import orchestration``,
+    as when the package imported them itself), imported at its first use."""
+    import importlib
+    import importlib.util
+
     module = _LAZY.get(name)
     if module is None:
-        raise AttributeError(f"module 'orchestration' has no attribute {name!r}")
-    import importlib
-
+        if name.startswith("_") or importlib.util.find_spec(f"{__name__}.{name}") is None:
+            raise AttributeError(f"module 'orchestration' has no attribute {name!r}")
+        return importlib.import_module(f".{name}", __name__)
     value = getattr(importlib.import_module(f".{module}", __name__), name)
     globals()[name] = value
     return value

@@ -71,3 +71,11 @@ def test_the_packages_api_is_imported_when_first_used() -> None:
     assert set(orchestration.__all__) <= set(dir(orchestration))
     with pytest.raises(AttributeError, match="no attribute 'nothing_here'"):
         orchestration.nothing_here  # noqa: B018
+
+
+def test_a_submodule_is_reached_from_the_package_as_before() -> None:
+    probe = ("import sys, orchestration; m = orchestration.observers; "
+             "print(m.__name__, 'orchestration.observers' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["orchestration.observers", "True"]
