@@ -296,3 +296,10 @@ def machine_limit(exc: BaseException) -> str | None:
             where = f" ({exc.filename})" if exc.filename else ""
             return f"{exc.strerror or name}{where}: a limit of this machine or account was reached ({_LIMITS[name]})"
     return None
+
+
+def cannot_load(component: str, exc: BaseException) -> SimulationFault:
+    """The fault of a component whose FMU cannot be loaded (in-process, or its isolated process started): a limit
+    of the machine named as such (:func:`machine_limit`: too many open files, no memory), else the exception."""
+    why = machine_limit(exc) or f"{type(exc).__name__}: {exc}"
+    return SimulationFault(f"component '{component}': cannot load the FMU: {why}", component=component)

@@ -37,7 +37,7 @@ import numpy as np
 from . import guard, signals
 from .algorithm import MasterAlgorithm, Termination, make_algorithm
 from .checks import check_memory
-from .errors import ResultsWriteError, ScenarioError, SimulationFault, SimulationInterrupted
+from .errors import ResultsWriteError, ScenarioError, SimulationFault, SimulationInterrupted, cannot_load
 from .isolation import factory_for_system
 from .manipulators import EventSchedule
 from .metrics import compute_metric, evaluate
@@ -283,8 +283,7 @@ class Execution:
             except SimulationFault:
                 raise
             except Exception as exc:
-                raise SimulationFault(f"component '{name}': cannot load the FMU: {type(exc).__name__}: {exc}",
-                                      component=name) from exc
+                raise cannot_load(name, exc) from exc
         alg = make_algorithm(system, self.slaves)
         self.algorithm = alg
         self.recorder = make_recorder(system.recorded, alg.record_index, alg.n_steps, alg.t0, alg.h, stop=alg.stop,

@@ -441,7 +441,7 @@ class IsolatedSlave:
         self.log: list[str] = []
         self.time = 0.0
         self.pid: int | None = None
-        self._dead: IsolatedProcessError | None = None
+        self._dead: SimulationFault | None = None  # an IsolatedProcessError, or a limit met by bind
         self._closed = False
         self._pending: tuple[str, float] | None = None
         self._closing = False   # the close command is sent (close_begin), its reply not read yet
@@ -598,8 +598,7 @@ class IsolatedSlave:
         except SimulationFault:
             raise
         except Exception as exc:  # as Execution words a factory that cannot load the FMU
-            raise SimulationFault(f"component '{self.name}': cannot load the FMU: {type(exc).__name__}: {exc}",
-                                  component=self.name) from exc
+            raise _errors.cannot_load(self.name, exc) from exc
 
     def _finish_pending(self) -> None:
         if self._pending is not None:
@@ -617,7 +616,10 @@ class IsolatedSlave:
         self._check_alive()
         n_in, n_out = len(writes), len(reads)
         size = CTL_BYTES + 8 * (n_in + n_out)
-        fd = _memfd(size)
+        try:
+            fd = _memfd(size)
+        except OSError as exc:
+            raise self._cannot_connect(exc) from exc
         try:
             self._mm = mmap.mmap(fd, size)
             ctl = memoryview(self._mm)[:CTL_BYTES]
@@ -637,11 +639,28 @@ class IsolatedSlave:
             os.close(pipes[1][1])
             self._conn.use_pipes(pipes[1][0], pipes[0][1])
         except (OSError, ValueError) as exc:
-            raise self._died("bind", None) from exc
+            raise self._cannot_connect(exc) from exc
         finally:
             os.close(fd)
         self._wait("bind", None, self.timeout)
         _GROUP.join(self)
+
+    def _cannot_connect(self, exc: BaseException) -> SimulationFault:
+        """The fault of :meth:`bind` failing on the master's side: its shared buffer or pipes refused by a limit of
+        the machine (too many open files, no memory), with the worker alive, is that limit, named so, and the
+        worker is ended; anything else is the worker's end (:meth:`_died`). Before, an ``ulimit -n`` too small for
+        the run's pipes was reported, after 10 s, as the FMU having crashed its process (the master's own SIGKILL).
+        """
+        limit = _errors.machine_limit(exc)
+        if limit is None or self._proc.poll() is not None:
+            return self._died("bind", None)
+        self._kill()
+        self._proc.wait(timeout=CLOSE_TIMEOUT)
+        err = SimulationFault(f"component '{self.name}': cannot connect to the process hosting the FMU: {limit}",
+                              component=self.name)
+        self._dead, self._pending = err, None
+        _LIVE.discard(self)
+        return err
 
     def initialize(self, start_values: Sequence[StartValue], start: float, stop: float) -> None:
         """Instantiate, set up the experiment, apply start values, enter initialisation mode."""

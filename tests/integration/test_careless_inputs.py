@@ -365,6 +365,30 @@ def test_too_few_file_descriptors_is_named_as_the_limit_it_is(tmp_path, s1_file,
         in line and "internal error" not in line, line
 
 
+def test_too_few_file_descriptors_for_isolated_fmus_is_named_as_the_limit_it_is(tmp_path, s1_file):
+    """``ulimit -n`` too small for the workers' sockets, pipes and shared buffers (``--isolate all``): when the
+    master's pipes were refused, the FMU was said to have crashed its process (the master's own SIGKILL, after 10 s);
+    when the worker could not be started, the line did not name the limit. Limits 10-40 reach both places."""
+    seen = set()
+    for files in range(10, 41, 3):
+        tmp = tmp_path / f"tmp{files}"
+        tmp.mkdir()
+        done = subprocess.run([sys.executable, "-m", "orchestration.cli", "run", str(s1_file), "--stop", "0.5",
+                               "--no-plots", "--isolate", "all", "--out", str(tmp_path / f"o{files}")],
+                              capture_output=True, text=True, timeout=300, env={**os.environ, "TMPDIR": str(tmp)},
+                              preexec_fn=lambda n=files: resource.setrlimit(resource.RLIMIT_NOFILE, (n, n)))
+        if done.returncode == 0:
+            continue
+        assert done.returncode == 1, done.stderr
+        (line,) = error_lines(done.stderr)
+        assert line.endswith("Too many open files: a limit of this machine or account was reached "
+                             "(open files: ulimit -n)"), (files, line)
+        assert "crashed" not in line and "SIGKILL" not in line
+        seen.add("bind" if "cannot connect to the process hosting the FMU" in line else "load")
+        assert list(tmp.iterdir()) == []  # no worker's folder left
+    assert seen == {"load", "bind"}
+
+
 def test_a_run_killed_at_its_cpu_time_limit_is_named_so(tmp_path, s1_file):
     """``ulimit -t 1``: the guard blamed the controller FMU, in whose call the SIGKILL landed, and told the user to
     isolate it; the manifest stayed 'running'."""
