@@ -481,6 +481,49 @@ def test_text_entries_of_other_types_are_refused(tmp_path, fmus, top, extra, sai
     assert said in refused(path, tmp_path)
 
 
+_ENTITY_BOMB = ('<!DOCTYPE d [\n<!ENTITY a "aaaaaaaaaa">\n'
+                + "".join(f'<!ENTITY {chr(98 + i)} "{("&" + chr(97 + i) + ";") * 10}">\n' for i in range(9)) + "]>\n")
+"""An XML document type whose entity ``&j;`` expands to 10^10 characters (a "billion laughs")."""
+
+
+def test_an_fmu_whose_model_description_expands_its_entities_without_end_is_refused(tmp_path, fmus):
+    """A modelDescription.xml with a billion laughs (fmpy reads it with lxml): refused in one line, exit 2, at once,
+    by run and validate (the parsers' amplification limits: libxml2's, expat's), never expanded into memory."""
+    bomb = tmp_path / "Bomb.fmu"
+    with zipfile.ZipFile(fmus[("Dahlquist", "2")]) as src, zipfile.ZipFile(bomb, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                text = data.decode("utf-8").replace("<fmiModelDescription", _ENTITY_BOMB + "<fmiModelDescription", 1)
+                data = text.replace('description="', 'description="&j;', 1).encode("utf-8")
+            dst.writestr(item, data)
+    path = write(tmp_path, f'[simulation]\nstop = 1.0\nstep = 0.1\n[components.d]\nfmu = "{bomb}"\n')
+    line = refused(path, tmp_path)
+    assert "component 'd', variable 'fmu': cannot read the model description" in line and "amplification" in line
+    done = run_cli(["validate", str(bomb)])
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    (line,) = error_lines(done.stderr)
+    assert "modelDescription.xml is not valid XML" in line and "amplification" in line
+
+
+@pytest.mark.parametrize("kind", ["ssp", "osp"])
+def test_a_system_file_whose_entities_expand_without_end_is_refused(tmp_path, kind):
+    """The same in the system files of other tools: an SSP's SystemStructure.ssd, an OSP configuration."""
+    if kind == "ssp":
+        path = tmp_path / "bomb.ssp"
+        ssd = ('<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+               'version="1.0" name="&j;"><ssd:System name="s"/></ssd:SystemStructureDescription>')
+        with zipfile.ZipFile(path, "w") as z:
+            z.writestr("SystemStructure.ssd", '<?xml version="1.0"?>\n' + _ENTITY_BOMB + ssd)
+    else:
+        path = tmp_path / "OspSystemStructure.xml"
+        path.write_text('<?xml version="1.0"?>\n' + _ENTITY_BOMB + '<OspSystemStructure '
+                        'xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1"><Simulators>'
+                        '<Simulator name="&j;" source="x.fmu"/></Simulators></OspSystemStructure>')
+    line = refused(path, tmp_path, "--stop", "1")
+    assert "not valid XML" in line and "amplification" in line and str(path) in line
+
+
 @pytest.mark.parametrize("member", ["/tmp/uuv-cosim-slip", "../../slip.txt", "resources/../../slip.txt"])
 def test_an_fmu_with_a_member_outside_its_archive_is_refused_by_validate_and_run(tmp_path, fmus, member):
     slip = tmp_path / "Slip.fmu"
