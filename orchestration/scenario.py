@@ -421,7 +421,7 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     if "." not in key:
         raise ScenarioError(f"expected component.variable=value, got '{text}'", variable=key)
     try:
-        value = tomllib.loads(f"v = {raw}")["v"]
+        value = loads_toml(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
     return key, value
@@ -922,6 +922,15 @@ def _not_a_file(p: Path) -> str:
     return "scenario file not found"
 
 
+def loads_toml(text: str) -> dict[str, Any]:
+    """``tomllib.loads``, with a document nested too deeply for Python's recursive parser (arrays or inline tables
+    within each other, thousands deep: ``RecursionError``, an internal error before) as a ``TOMLDecodeError``."""
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise tomllib.TOMLDecodeError("arrays or inline tables nested too deeply") from None
+
+
 def _read_toml(p: Path) -> tuple[dict, bytes]:
     if not p.is_file():
         raise ScenarioError(_not_a_file(p), file=str(p))
@@ -932,7 +941,7 @@ def _read_toml(p: Path) -> tuple[dict, bytes]:
                             "'uuv-cosim inspect' or 'validate' describe an FMU", file=str(p))
     try:
         # a UTF-8 byte order mark (some Windows editors write one) is not TOML's, and not the user's meaning
-        return tomllib.loads(raw.decode("utf-8").removeprefix("\ufeff")), raw
+        return loads_toml(raw.decode("utf-8").removeprefix("\ufeff")), raw
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"not valid TOML: {exc}", file=str(p)) from exc
 
@@ -978,6 +987,10 @@ def _resolve_extends(data: dict, folder: Path, file: str, seen: tuple[Path, ...]
     return _merge_tables(_absolute_fmus(base, base_path.parent), data), base_sha
 
 
+MAX_EXTENDS_DEPTH = 100
+"""Files an ``extends`` chain may hold (a scenario, the file it extends, that one's, ...)."""
+
+
 def read_scenario_table(path: str | Path, _seen: tuple[Path, ...] = ()) -> tuple[dict, str]:
     """The TOML document of a scenario file with its ``extends`` chain merged, and its SHA-256.
 
@@ -987,11 +1000,15 @@ def read_scenario_table(path: str | Path, _seen: tuple[Path, ...] = ()) -> tuple
     Raises
     ------
     ScenarioError
-        Unreadable file, TOML syntax error, a missing base file, a cycle of ``extends``.
+        Unreadable file, TOML syntax error, a missing base file, a cycle of ``extends``, a chain of more than
+        :data:`MAX_EXTENDS_DEPTH` files.
     """
     p = Path(path).expanduser().resolve()
     if p in _seen:
         raise ScenarioError(f"'extends' makes a cycle: {' -> '.join(x.name for x in (*_seen, p))}", file=str(p),
+                            variable="extends")
+    if len(_seen) >= MAX_EXTENDS_DEPTH:  # (each level is a frame of this recursion: thousands were an internal error)
+        raise ScenarioError(f"'extends' chains more than {MAX_EXTENDS_DEPTH} files, from {_seen[0]}", file=str(p),
                             variable="extends")
     data, raw = _read_toml(p)
     digest = hashlib.sha256(raw)

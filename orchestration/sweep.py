@@ -423,9 +423,11 @@ def load_sweep(path: str | Path) -> SweepSpec:
     p = Path(path).expanduser().resolve()
     if not p.is_file():
         raise _fail("sweep file not found", str(p))
+    from .scenario import loads_toml
+
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
+        data = loads_toml(p.read_text(encoding="utf-8").removeprefix("\ufeff"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise _fail(f"not valid TOML: {exc}", str(p)) from exc
     return parse_sweep(data, p)
 

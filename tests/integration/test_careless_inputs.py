@@ -481,6 +481,45 @@ def test_text_entries_of_other_types_are_refused(tmp_path, fmus, top, extra, sai
     assert said in refused(path, tmp_path)
 
 
+@pytest.mark.parametrize("value", ["[" * 100_000 + "]" * 100_000, "{b=" * 5000 + "1" + "}" * 5000])
+def test_a_scenario_or_sweep_nested_too_deeply_for_the_parser_is_refused(tmp_path, fmus, value):
+    """Arrays or inline tables within each other thousands deep: Python's recursive TOML parser raised
+    RecursionError, an internal error (exit 1), in a scenario, a sweep file and a --set value."""
+    path = feedthrough(tmp_path, fmus, f"extra = {value}\n")
+    assert refused(path, tmp_path).endswith("not valid TOML: arrays or inline tables nested too deeply")
+    line = refused(feedthrough(tmp_path, fmus), tmp_path, "--set", f"f.Float64_continuous_input={value[:9000]}")
+    assert "component 'f', variable 'Float64_continuous_input'" in line and "internal error" not in line
+    sweep = write(tmp_path, f'scenario = "{path}"\nextra = {value}\n', "deep.sweep.toml")
+    done = run_cli(["sweep", str(sweep), "--out", str(tmp_path / "sw")])
+    assert done.returncode == 2, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert line == f"error: {sweep}: not valid TOML: arrays or inline tables nested too deeply"
+
+
+def test_a_sweep_file_that_is_not_utf8_is_refused(tmp_path):
+    sweep = tmp_path / "s.sweep.toml"
+    sweep.write_bytes(b'scenario = "s.toml"\n# caf\xe9\n')
+    done = run_cli(["sweep", str(sweep), "--out", str(tmp_path / "sw")])
+    assert done.returncode == 2, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert line.startswith(f"error: {sweep}: not valid TOML: 'utf-8' codec can't decode byte 0xe9")
+
+
+def test_an_extends_chain_longer_than_its_limit_is_refused(tmp_path, fmus):
+    """1200 files each extending the next: RecursionError, an internal error; now a limit of 100, named."""
+    from orchestration.scenario import MAX_EXTENDS_DEPTH
+
+    last = feedthrough(tmp_path, fmus)
+    for i in reversed(range(MAX_EXTENDS_DEPTH + 1)):
+        nxt = last.name if i == MAX_EXTENDS_DEPTH else f"c{i + 1}.toml"
+        write(tmp_path, f'extends = "{nxt}"\nname = "c{i}"\n', f"c{i}.toml")
+    line = refused(tmp_path / "c0.toml", tmp_path)
+    assert line == (f"error: {tmp_path / f'c{MAX_EXTENDS_DEPTH}.toml'}, variable 'extends': 'extends' chains more than "
+                    f"{MAX_EXTENDS_DEPTH} files, from {tmp_path / 'c0.toml'}")
+    done = run_cli(["run", str(tmp_path / "c2.toml"), "--out", str(tmp_path / "o1"), "--no-plots"])
+    assert done.returncode == 0, done.stderr  # c2 ... c100 and the Feedthrough's file: 100 files, within the limit
+
+
 _ENTITY_BOMB = ('<!DOCTYPE d [\n<!ENTITY a "aaaaaaaaaa">\n'
                 + "".join(f'<!ENTITY {chr(98 + i)} "{("&" + chr(97 + i) + ";") * 10}">\n' for i in range(9)) + "]>\n")
 """An XML document type whose entity ``&j;`` expands to 10^10 characters (a "billion laughs")."""
