@@ -21,6 +21,7 @@ component and the variable, with the nearest valid names as suggestions.
 from __future__ import annotations
 
 import fnmatch
+import itertools
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -172,8 +173,15 @@ def _resolve_range(text: str, comp: str, var: str, itf: FMUInterface, m: re.Matc
     a, b = int(m["a"]), int(m["b"])
     if b < a:
         raise ScenarioError(f"{where}: empty range [{a}:{b}] in '{text}'", file=file, component=comp, variable=var)
-    names = [f"{m['base']}[{i}]" for i in range(a, b + 1)]
-    missing = [n for n in names if n not in itf.variables]
+    base = m["base"]
+    names: list[str] = []
+    if b - a + 1 > len(itf.variables):  # more names than the FMU has variables (a typo: [1:1000000000]): the first
+        # missing ones, found without building the range (which took 8.6 GB and minutes)
+        absent = (n for i in range(a, b + 1) if (n := f"{base}[{i}]") not in itf.variables)
+        missing = list(itertools.islice(absent, 5))
+    else:
+        names = [f"{base}[{i}]" for i in range(a, b + 1)]
+        missing = [n for n in names if n not in itf.variables]
     if missing:
         have = [g for g in itf.vector_names() if g.startswith(m["base"] + "[")]
         raise ScenarioError(

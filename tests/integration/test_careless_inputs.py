@@ -520,6 +520,23 @@ def test_an_extends_chain_longer_than_its_limit_is_refused(tmp_path, fmus):
     assert done.returncode == 0, done.stderr  # c2 ... c100 and the Feedthrough's file: 100 files, within the limit
 
 
+@pytest.mark.parametrize(("old", "new", "said"), [
+    ('from = "controller.omega[1:4]"\nto = "plant.omega[1:4]"',
+     'from = "controller.omega[1:1000000000]"\nto = "plant.omega[1:1000000000]"',
+     "'controller.omega[1:1000000000]' names omega[5], omega[6], omega[7], omega[8] ..., which the FMU does not "
+     "have (it has omega[1:4])"),
+    ('max_step = 0.001 }', 'max_step = 0.001, "x0[1:1000000000]" = 0.0 }',
+     "'plant.x0[1:1000000000]' names x0[13], x0[14], x0[15], x0[16] ..., which the FMU does not have (it has x0[1:12])"),
+])
+def test_a_range_far_beyond_the_fmus_variables_is_refused_at_once(tmp_path, s1_file, old, new, said):
+    """A typo such as [1:1000000000] in a connection or a start value: the master built the billion names before it
+    compared them with the FMU's (8.6 GB and more than a minute); now the first missing names at once."""
+    text = s1_file.read_text()
+    assert old in text
+    path = write(tmp_path, text.replace(old, new, 1).replace('"../fmus/', f'"{s1_file.parent.parent}/fmus/'))
+    assert said in refused(path, tmp_path)
+
+
 _ENTITY_BOMB = ('<!DOCTYPE d [\n<!ENTITY a "aaaaaaaaaa">\n'
                 + "".join(f'<!ENTITY {chr(98 + i)} "{("&" + chr(97 + i) + ";") * 10}">\n' for i in range(9)) + "]>\n")
 """An XML document type whose entity ``&j;`` expands to 10^10 characters (a "billion laughs")."""
