@@ -526,7 +526,8 @@ def test_an_extends_chain_longer_than_its_limit_is_refused(tmp_path, fmus):
      "'controller.omega[1:1000000000]' names omega[5], omega[6], omega[7], omega[8] ..., which the FMU does not "
      "have (it has omega[1:4])"),
     ('max_step = 0.001 }', 'max_step = 0.001, "x0[1:1000000000]" = 0.0 }',
-     "'plant.x0[1:1000000000]' names x0[13], x0[14], x0[15], x0[16] ..., which the FMU does not have (it has x0[1:12])"),
+     "'plant.x0[1:1000000000]' names x0[13], x0[14], x0[15], x0[16] ..., which the FMU does not have "
+     "(it has x0[1:12])"),
 ])
 def test_a_range_far_beyond_the_fmus_variables_is_refused_at_once(tmp_path, s1_file, old, new, said):
     """A typo such as [1:1000000000] in a connection or a start value: the master built the billion names before it
