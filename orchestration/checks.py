@@ -33,7 +33,7 @@ from collections.abc import Iterable
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from .errors import ScenarioError
+from .errors import ScenarioError, not_an_fmu_file
 
 __all__ = [
     "INTEGER_RANGES",
@@ -353,7 +353,7 @@ def check_fmu_archive(path: str | Path) -> None:
     """
     p = Path(path)
     if not p.is_file():
-        raise ScenarioError("FMU file not found", file=str(p))
+        raise ScenarioError(not_an_fmu_file(p), file=str(p))
     if not zipfile.is_zipfile(p):
         raise ScenarioError("not an FMU: the file is not a zip archive (corrupt or truncated?)", file=str(p))
     try:

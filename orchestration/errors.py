@@ -303,3 +303,13 @@ def cannot_load(component: str, exc: BaseException) -> SimulationFault:
     of the machine named as such (:func:`machine_limit`: too many open files, no memory), else the exception."""
     why = machine_limit(exc) or f"{type(exc).__name__}: {exc}"
     return SimulationFault(f"component '{component}': cannot load the FMU: {why}", component=component)
+
+
+def not_an_fmu_file(path: Path) -> str:
+    """Why ``path``, which is not a regular file, cannot be read as an FMU (it was "FMU file not found" even when
+    it was there: a folder, a device)."""
+    if path.is_dir():
+        return "is a folder, not an FMU file (an FMU is a zip archive, usually named *.fmu)"
+    if path.exists():
+        return "is not a regular file (a pipe, a device, standard input): give the FMU file itself"
+    return "FMU file not found"

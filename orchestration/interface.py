@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from . import fmi1_capabilities
-from .errors import ScenarioError
+from .errors import ScenarioError, not_an_fmu_file
 from .names import element_of
 
 __all__ = [
@@ -339,7 +339,7 @@ def load_interface(path: str | Path, *, cosimulation: bool = True) -> FMUInterfa
     """
     p = Path(path).resolve()
     if not p.is_file():
-        raise ScenarioError("FMU file not found", file=str(p))
+        raise ScenarioError(not_an_fmu_file(p), file=str(p))
     st = os.stat(p)
     key = (str(p), st.st_size, st.st_mtime_ns, cosimulation)
     if key not in _CACHE:

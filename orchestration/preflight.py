@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import ScenarioError
+from .errors import ScenarioError, not_an_fmu_file
 from .interface import archive_platforms, binary_name, missing_binary, read_model_description
 
 __all__ = ["Preflight", "Requirement", "elf_dynamic_info", "inspect_lines", "preflight", "report_lines"]
@@ -297,7 +297,7 @@ def preflight(fmu: str | Path, python: str | None = None) -> Preflight:
     """
     path = Path(fmu).resolve()
     if not path.is_file():
-        raise ScenarioError("FMU file not found", file=str(path))
+        raise ScenarioError(not_an_fmu_file(path), file=str(path))
     md = read_model_description(path)
     with zipfile.ZipFile(path) as z:
         ident, platforms, problem, binary, needed, undefined = _binary_info(z, md)

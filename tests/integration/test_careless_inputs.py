@@ -538,6 +538,22 @@ def test_a_range_far_beyond_the_fmus_variables_is_refused_at_once(tmp_path, s1_f
     assert said in refused(path, tmp_path)
 
 
+@pytest.mark.parametrize(("given", "said"), [
+    ("folder", "is a folder, not an FMU file (an FMU is a zip archive, usually named *.fmu)"),
+    ("/dev/null", "is not a regular file (a pipe, a device, standard input): give the FMU file itself"),
+    ("missing.fmu", "FMU file not found"),
+])
+def test_an_fmu_path_that_is_not_a_regular_file_is_named_for_what_it_is(tmp_path, given, said):
+    """``inspect``, and a component's ``fmu``, on a folder or a device said "FMU file not found" though it was there."""
+    path = Path(given) if given.startswith("/") else tmp_path / given
+    if given == "folder":
+        path.mkdir()
+    done = run_cli(["inspect", str(path)])
+    assert done.returncode == 2 and error_lines(done.stderr) == [f"error: {path}: {said}"], done.stderr
+    scenario = write(tmp_path, f'[simulation]\nstop = 1.0\nstep = 0.1\n[components.d]\nfmu = "{path}"\n')
+    assert refused(scenario, tmp_path) == f"error: {scenario}, component 'd', variable 'fmu': {said} ({path})"
+
+
 _ENTITY_BOMB = ('<!DOCTYPE d [\n<!ENTITY a "aaaaaaaaaa">\n'
                 + "".join(f'<!ENTITY {chr(98 + i)} "{("&" + chr(97 + i) + ";") * 10}">\n' for i in range(9)) + "]>\n")
 """An XML document type whose entity ``&j;`` expands to 10^10 characters (a "billion laughs")."""
