@@ -49,6 +49,7 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import signal
 import sys
 import time
@@ -86,6 +87,9 @@ SIM_TARGETS = ("simulation.start", "simulation.stop", "simulation.step", "simula
 MAX_RUNS = 1_000_000
 """The largest design a sweep file may describe (variants x grid points x samples): larger ones are refused at
 load, before the design is expanded (``num = 100000000`` would hang for minutes, then exhaust the memory)."""
+MAX_WORKERS_PER_CPU = 8
+"""The most worker processes of a local cluster per CPU of the machine (``--workers``); it starts no more than the
+runs to do."""
 
 
 def _is_number(value: Any) -> bool:
@@ -799,6 +803,13 @@ def _run_sweep(spec: SweepSpec, out_dir: str | Path, stop: _Interrupts, *, sched
     if scheduler is None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         # a local cluster of no worker never runs anything: the sweep waited forever
         raise ScenarioError(f"--workers must be an integer >= 1, got {workers!r}", file=spec.file, variable="--workers")
+    cpus = os.cpu_count() or 1
+    if scheduler is None and workers > MAX_WORKERS_PER_CPU * cpus:  # (100000 started processes until killed)
+        raise ScenarioError(f"--workers must be at most {MAX_WORKERS_PER_CPU * cpus} on this machine "
+                            f"({MAX_WORKERS_PER_CPU} per CPU, {cpus} CPUs), got {workers}", file=spec.file,
+                            variable="--workers")
+    if scheduler is not None:
+        _check_scheduler_address(scheduler, spec.file)
     runs = expand_runs(spec)
     check_runs(spec, runs)
     limit = run_timeout if run_timeout is not None else spec.run_timeout
@@ -818,7 +829,8 @@ def _run_sweep(spec: SweepSpec, out_dir: str | Path, stop: _Interrupts, *, sched
             tmp_root = tempfile.mkdtemp(prefix=f"uuv-cosim-sweep-{spec.name}-")
             try:
                 _run_on_dask(todo, keep, journal, tmp_root, stop, scheduler=scheduler, workers=workers,
-                             progress=progress, name=spec.name, limit=limit, executor=executor or execute_run_process)
+                             progress=progress, name=spec.name, limit=limit, executor=executor or execute_run_process,
+                             file=spec.file)
             finally:
                 shutil.rmtree(tmp_root, ignore_errors=True)
         rows = [keep[r.run_id] for r in runs if r.run_id in keep]
@@ -899,10 +911,27 @@ _POLL = 0.2
 """s between two looks at an interrupt request while the sweep waits for its runs."""
 
 
+def _check_scheduler_address(address: str, file: str) -> None:
+    """Refuse a ``--scheduler`` that is not a Dask scheduler's address, before anything starts (it was an internal
+    error: ``missing port number in address 'nonsense'``)."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            port = int(parse_host_port(location)[1])
+            if not 0 < port < 65536:
+                raise ValueError(f"port {port} is not in 1-65535")
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(f"--scheduler {address!r} is not a Dask scheduler's address ({exc}); expected "
+                            "tcp://HOST:PORT", file=file, variable="--scheduler") from exc
+
+
 def _run_on_dask(todo: list[RunSpec], keep: dict[str, dict[str, Any]], journal: Path, tmp_root: str,
                  stop: _Interrupts, *, scheduler: str | None, workers: int, progress: bool, name: str,
-                 limit: float | None, executor: Callable[..., dict[str, Any]]) -> None:
-    """Run ``todo`` and journal each row as it finishes, until done or ``stop.requested``."""
+                 limit: float | None, executor: Callable[..., dict[str, Any]], file: str | None = None) -> None:
+    """Run ``todo`` and journal each row as it finishes, until done or ``stop.requested``; ``file``: the sweep's,
+    for messages."""
     import logging
 
     import dask
@@ -915,12 +944,18 @@ def _run_on_dask(todo: list[RunSpec], keep: dict[str, dict[str, Any]], journal: 
         if scheduler is None:
             # every scratch folder of the cluster under tmp_root, removed with it
             with stop.children_ignore_sigint(), dask.config.set({"temporary-directory": tmp_root}):
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                cluster = LocalCluster(n_workers=min(workers, len(todo)), threads_per_worker=1, processes=True,
                                        dashboard_address=None, local_directory=tmp_root,
                                        silence_logs=logging.ERROR)
         if stop.requested:
             return
-        client = Client(cluster if cluster is not None else scheduler)
+        try:
+            client = Client(cluster if cluster is not None else scheduler)
+        except (OSError, TimeoutError) as exc:  # (an internal error before)
+            if cluster is not None:
+                raise
+            raise ScenarioError(f"cannot reach the Dask scheduler at {scheduler} ({exc})", file=file,
+                                variable="--scheduler") from exc
         for run in todo:
             if stop.requested:
                 return

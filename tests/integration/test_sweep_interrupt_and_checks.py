@@ -185,3 +185,64 @@ def test_a_local_cluster_of_no_worker_is_refused(tmp_path: Path) -> None:
     assert proc.stderr.splitlines() == [
         f"error: {sweep}, variable '--workers': --workers must be an integer >= 1, got 0"]
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("args", "said"), [
+    (["--workers", "100000"], "variable '--workers': --workers must be at most {most} on this machine (8 per CPU, "
+                              "{cpus} CPUs), got 100000"),
+    (["--scheduler", "nonsense"], "variable '--scheduler': --scheduler 'nonsense' is not a Dask scheduler's address "
+                                  "(missing port number in address 'nonsense'); expected tcp://HOST:PORT"),
+    (["--scheduler", "tcp://localhost:99999"], "variable '--scheduler': --scheduler 'tcp://localhost:99999' is not a "
+                                               "Dask scheduler's address (port 99999 is not in 1-65535); expected "
+                                               "tcp://HOST:PORT"),
+])
+def test_a_cluster_that_cannot_be_is_refused_before_anything_starts(tmp_path: Path, args: list[str], said: str) -> None:
+    """``--workers 100000`` started processes until the sweep was killed; a malformed ``--scheduler`` was an
+    internal error."""
+    (tmp_path / "base.toml").write_text(BASE)
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(HEAD + LIST)
+    proc = run_cli(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--no-progress", *args], timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    cpus = os.cpu_count() or 1
+    assert proc.stderr.splitlines() == [f"error: {sweep}, " + said.format(most=8 * cpus, cpus=cpus)]
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_scheduler_that_cannot_be_reached_is_one_line(tmp_path: Path,
+                                                        open_loop_scenario: Callable[[Path], Path]) -> None:
+    """A well-formed address where no scheduler listens: an internal error (a TimeoutError) before."""
+    open_loop_scenario(tmp_path / "scenario.toml")
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(SWEEP.format(values=[1.0, 1.1]))
+    proc = run_cli(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--no-progress", "--scheduler",
+                    "tcp://127.0.0.1:1"], env={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"}, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    (line,) = proc.stderr.splitlines()
+    assert line.startswith(f"error: {sweep}, variable '--scheduler': cannot reach the Dask scheduler at "
+                           "tcp://127.0.0.1:1 (Timed out trying to connect to tcp://127.0.0.1:1 after 2 s"), line
+
+
+def test_a_local_cluster_starts_no_more_workers_than_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                          open_loop_scenario: Callable[[Path], Path]) -> None:
+    """``--workers 16`` for a sweep of 2 runs: 2 worker processes (each a Python interpreter with numpy)."""
+    import dask.distributed
+
+    from orchestration.sweep import run_sweep
+
+    started: list[int] = []
+
+    class RefusedError(Exception):
+        pass
+
+    def cluster(*args: object, n_workers: int, **kwargs: object) -> None:
+        started.append(n_workers)
+        raise RefusedError
+
+    monkeypatch.setattr(dask.distributed, "LocalCluster", cluster)
+    open_loop_scenario(tmp_path / "scenario.toml")
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(SWEEP.format(values=[1.0, 1.1]))
+    with pytest.raises(RefusedError):
+        run_sweep(load_sweep(sweep), tmp_path / "out", workers=min(16, 8 * (os.cpu_count() or 1)), progress=False)
+    assert started == [2]
