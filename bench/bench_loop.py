@@ -28,12 +28,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
-
 ROOT = Path(__file__).resolve().parents[1]
 S1 = ROOT / "scenarios" / "s1_setpoint.toml"
 sys.path.insert(0, str(ROOT))
+
+from orchestration.program import one_blas_thread_by_default  # noqa: E402 (before numpy, as uuv-cosim does)
+
+one_blas_thread_by_default()
 sys.path.insert(0, str(ROOT / "bench"))
 
 from _report import round_robin  # noqa: E402

@@ -305,11 +305,18 @@ def cannot_load(component: str, exc: BaseException) -> SimulationFault:
     return SimulationFault(f"component '{component}': cannot load the FMU: {why}", component=component)
 
 
+def not_a_regular_file(path: Path, kind: str, *, a_kind: str, folder: str, device: str = "") -> str:
+    """Why ``path``, which is not a regular file, cannot be read as a ``kind`` file (``a_kind``: with its article):
+    "``kind`` file not found" only when nothing is there; a folder (``folder``: what a folder is taken for, or how
+    an FMU looks) or a device, a pipe, standard input (``device``: what to do instead) named so."""
+    if path.is_dir():
+        return f"is a folder, not {a_kind} file ({folder})"
+    if path.exists():
+        return f"is not a regular file (a pipe, a device, standard input): give the {kind} file itself{device}"
+    return f"{kind} file not found"
+
+
 def not_an_fmu_file(path: Path) -> str:
     """Why ``path``, which is not a regular file, cannot be read as an FMU (it was "FMU file not found" even when
     it was there: a folder, a device)."""
-    if path.is_dir():
-        return "is a folder, not an FMU file (an FMU is a zip archive, usually named *.fmu)"
-    if path.exists():
-        return "is not a regular file (a pipe, a device, standard input): give the FMU file itself"
-    return "FMU file not found"
+    return not_a_regular_file(path, "FMU", a_kind="an FMU", folder="an FMU is a zip archive, usually named *.fmu")

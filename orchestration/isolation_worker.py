@@ -590,9 +590,6 @@ class _Host:
                 m.q[W_ASLEEP] = 0
 
 
-_ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
 def one_compute_thread() -> None:
     """One thread for the BLAS and OpenMP libraries this worker loads (those its FMU imports; environment).
 
@@ -601,7 +598,9 @@ def one_compute_thread() -> None:
     them here, with threadpoolctl, started their thread pools, whose threads then spin, and made
     the MPC's first steps slower.)
     """
-    for name in _ONE_THREAD:
+    from .program import BLAS_THREAD_VARIABLES
+
+    for name in BLAS_THREAD_VARIABLES:
         os.environ[name] = "1"
 
 

@@ -183,7 +183,7 @@ def _resolve_range(text: str, comp: str, var: str, itf: FMUInterface, m: re.Matc
         names = [f"{base}[{i}]" for i in range(a, b + 1)]
         missing = [n for n in names if n not in itf.variables]
     if missing:
-        have = [g for g in itf.vector_names() if g.startswith(m["base"] + "[")]
+        have = [g for g in itf.vector_names() if g.startswith(base + "[")]
         raise ScenarioError(
             f"{where}: '{text}' names {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}, "
             f"which the FMU does not have" + (f" (it has {', '.join(have)})" if have else ""),

@@ -244,6 +244,19 @@ class _State:
             self.prepared = _prepare(self.announced)
 
 
+def as_helper() -> None:
+    """Set up a forked helper process (this plotting process, the row writer of :mod:`.results_io`): SIGINT and
+    the guard's forwarded interrupts ignored (the run decides what an interrupt means), SIGTERM ends it, and it
+    dies with its parent."""
+    from .isolation_worker import _die_with_parent
+    from .signals import FORWARDED
+
+    for s in (signal.SIGINT, *FORWARDED.values()):
+        signal.signal(s, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent()
+
+
 def _serve(jobs_fd: int, reply_fd: int) -> None:
     """The worker: import, prepare the announced figures, draw the submitted ones, reply
     ``("ok", None, files)`` or ``("error", line, files written)``.
@@ -251,14 +264,7 @@ def _serve(jobs_fd: int, reply_fd: int) -> None:
     It imports matplotlib at once when it has a core of its own (:func:`core_free`), else at the run's first
     step (the "prepare" message, which also builds the figures) or halfway through the loop if a core is free
     then; otherwise when the data arrive, as the run's own drawing would."""
-    from .signals import FORWARDED
-
-    for s in (signal.SIGINT, *FORWARDED.values()):
-        signal.signal(s, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    from .isolation_worker import _die_with_parent
-
-    _die_with_parent()
+    as_helper()
     state = _State()
     if core_free():  # while the run loads its FMUs: then the stand-in drawing fits in the loop (issue 13)
         state.import_matplotlib()

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .plot_worker import ForkedHelper, _read_all, _receive, _send, _write_all, fork_server, helper
+from .plot_worker import ForkedHelper, _read_all, _receive, _send, _write_all, as_helper, fork_server, helper
 
 __all__ = ["FORMATS", "RowWriter", "format_rows", "header_line", "parse_formats", "row_writer", "start_row_writer",
            "write_csv", "write_parquet", "write_rows", "write_signals"]
@@ -232,15 +232,8 @@ class RowWriter(ForkedHelper):
 def _serve_rows(jobs_fd: int, reply_fd: int) -> None:
     """The worker: import pyarrow, append the one batch of rows it is sent, reply ``"ok"``."""
     import pickle
-    import signal
 
-    from .isolation_worker import _die_with_parent
-    from .signals import FORWARDED
-
-    for s in (signal.SIGINT, *FORWARDED.values()):
-        signal.signal(s, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _die_with_parent()
+    as_helper()
     import pyarrow.csv  # noqa: F401  (now: the run's process is loading its FMUs on the other core)
 
     message = _receive(jobs_fd)

@@ -91,7 +91,7 @@ from pathlib import Path, PurePath
 from typing import Any
 
 from .checks import check_times, is_positive_number
-from .errors import ScenarioError, printable, suggest
+from .errors import ScenarioError, not_a_regular_file, printable, suggest
 from .names import split_name, split_text
 from .outdir import check_file_name
 
@@ -913,13 +913,10 @@ def _absolute_fmus(data: dict, base: Path) -> dict:
 
 def _not_a_file(p: Path) -> str:
     """Why ``p``, which is not a regular file, cannot be read as a scenario (it was "not found" even when there)."""
-    if p.is_dir():
-        return ("is a folder, not a scenario file (a folder is run as an SSP when it holds SystemStructure.ssd, "
-                "or an OspSystemStructure.xml)")
-    if p.exists():
-        return ("is not a regular file (a pipe, a device, standard input): give the scenario file itself, or "
-                "write it to a file first (relative FMU paths are resolved from its folder)")
-    return "scenario file not found"
+    return not_a_regular_file(p, "scenario", a_kind="a scenario",
+                              folder="a folder is run as an SSP when it holds SystemStructure.ssd, or an "
+                                     "OspSystemStructure.xml",
+                              device=", or write it to a file first (relative FMU paths are resolved from its folder)")
 
 
 def loads_toml(text: str) -> dict[str, Any]:

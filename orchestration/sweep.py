@@ -565,6 +565,7 @@ def execute_run_process(run: RunSpec, timeout: float | None = None, tmp_root: st
     import tempfile
 
     from .process_exit import end_process_group
+    from .program import BLAS_THREAD_VARIABLES
 
     start = time.perf_counter()
     root = tmp_root if tmp_root and Path(tmp_root).is_dir() else None
@@ -575,8 +576,8 @@ def execute_run_process(run: RunSpec, timeout: float | None = None, tmp_root: st
         env = dict(os.environ, TMPDIR=str(tmp))
         # one BLAS thread per run (unless the user chose): the workers already fill the cores, and OpenBLAS's
         # own threads spin on the MPC's small products (+25 % CPU per S1 run, issue 13)
-        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-            env.setdefault(var, "1")
+        if not any(var in env for var in BLAS_THREAD_VARIABLES):
+            env.update(dict.fromkeys(BLAS_THREAD_VARIABLES, "1"))
         with log_file.open("wb") as log:
             proc = subprocess.Popen([sys.executable, "-m", "orchestration.sweep", "--run", str(spec_file),
                                      str(row_file)], env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
