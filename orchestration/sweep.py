@@ -957,6 +957,10 @@ def _run_on_dask(todo: list[RunSpec], keep: dict[str, dict[str, Any]], journal: 
                 raise
             raise ScenarioError(f"cannot reach the Dask scheduler at {scheduler} ({exc})", file=file,
                                 variable="--scheduler") from exc
+        if cluster is not None:
+            from .dask_quiet import quiet_workers
+
+            quiet_workers(client)
         for run in todo:
             if stop.requested:
                 return
@@ -986,21 +990,14 @@ def _run_on_dask(todo: list[RunSpec], keep: dict[str, dict[str, Any]], journal: 
 
 def _shutdown(client: Any, cluster: Any, futures: list[Any]) -> None:
     """Cancel what is left and close the client and the local cluster, quietly (it may be half started)."""
-    import logging
+    from .dask_quiet import quiet_master
 
-    quiet = [logging.getLogger(n) for n in ("distributed", "tornado", "asyncio")]
-    levels = [lg.level for lg in quiet]
-    for lg in quiet:
-        lg.setLevel(logging.CRITICAL)
-    try:
+    with quiet_master():
         for step in (lambda: client.cancel(futures, force=True) if client is not None and futures else None,
                      lambda: client.close(timeout=10) if client is not None else None,
                      lambda: cluster.close(timeout=20) if cluster is not None else None):
             with contextlib.suppress(BaseException):
                 step()
-    finally:
-        for lg, level in zip(quiet, levels, strict=True):
-            lg.setLevel(level)
 
 
 class _NoBar:
