@@ -4,8 +4,8 @@
 workers still send heartbeats. A worker whose heartbeat meets the closed stream logs "Failed to communicate
 with scheduler during heartbeat" at ERROR level, with two tracebacks, on the command's standard error. The sweep
 meets it when it is interrupted while a run still hangs in a worker's thread (the worker outlives the scheduler
-by the seconds its nanny needs to kill it): one CI run of ``test_an_interrupted_sweep_stops_cleanly`` in about
-twenty printed it after the sweep's own one-line message.
+by the seconds its nanny needs to kill it): the CI run of stop 25 printed it after the sweep's own one-line
+message, in ``test_an_interrupted_sweep_stops_cleanly_with_its_journal_intact`` (not seen in local runs).
 
 While that version is installed, :func:`quiet_workers` has each worker of the sweep's own local cluster keep only
 CRITICAL lines of distributed's, tornado's and asyncio's loggers (:class:`QuietWorkerLogs`). Nothing the sweep
