@@ -30,6 +30,7 @@ from .execution import RunResult, run
 from .observers import write_json
 from .plots import overlay_metric_figures
 from .report import write_report
+from .errors import ScenarioError
 from .scenario import MetricSpec, Scenario, load_any
 
 __all__ = ["Comparison", "compare_variants", "format_report"]
@@ -94,6 +95,7 @@ def compare_variants(
     path = Path(scenario).resolve()
     base = load_any(path)
     names: list[str | None] = list(variants) if variants is not None else (list(base.variants) or [None])
+    _check_variant_list(names, str(path))
     for v in names:
         if v is not None and v not in base.variants:
             load_any(path, v)  # raises the ScenarioError with suggestions
@@ -104,6 +106,20 @@ def compare_variants(
     with outdir.claim(out_dir, overwrite=overwrite) as folder:
         _remove_emptied_folders(folder)
         return _compare_into(folder, path, scenarios, progress)
+
+
+def _check_variant_list(names: Sequence[str | None], file: str) -> None:
+    """Each variant named once, none empty (``--variants a,a`` ran ``a`` once, ``a,,b`` asked for a variant ''):
+    a :class:`ScenarioError` naming the option."""
+    seen: set[str | None] = set()
+    for v in names:
+        if v is not None and not v.strip():
+            raise ScenarioError("--variants has an empty name; expected comma-separated variant names",
+                                file=file, variable="--variants")
+        if v in seen:
+            raise ScenarioError(f"--variants names {v!r} twice; each variant is run once", file=file,
+                                variable="--variants")
+        seen.add(v)
 
 
 def _remove_emptied_folders(folder: outdir.OutputFolder) -> None:

@@ -200,7 +200,8 @@ def _create(folder: Path) -> tuple[Path, list[Path]]:
     if folder.is_symlink() and not folder.exists():
         raise OutputFolderError(f"output folder is {_NOWHERE}", file=str(folder))
     if folder.exists() and not folder.is_dir():
-        raise OutputFolderError("output folder is an existing file; choose a folder", file=str(folder))
+        what = "an existing file" if folder.is_file() else "not a folder (a device, a pipe or a socket)"
+        raise OutputFolderError(f"output folder is {what}; choose a folder", file=str(folder))
     blocker = _first_file_ancestor(folder)
     if blocker is not None:
         what = _NOWHERE if blocker.is_symlink() and not blocker.exists() else "a file"

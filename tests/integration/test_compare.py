@@ -38,6 +38,18 @@ def test_unknown_variant_is_refused_with_a_suggestion(tmp_path: Path, open_loop_
         compare_variants(path, ["heavvy"], tmp_path / "cmp")
 
 
+@pytest.mark.parametrize(("variants", "message"), [(["light", "light"], "names 'light' twice"),
+                                                  (["light", "", "heavy"], "has an empty name"),
+                                                  (["  "], "has an empty name")])
+def test_a_variant_named_twice_or_an_empty_name_is_refused_before_anything_runs(
+        tmp_path: Path, open_loop_scenario: Callable[[Path], Path], variants: list[str], message: str) -> None:
+    """``--variants light,light`` ran 'light' once and reported one run; ``a,,b`` asked for a variant ''."""
+    path = open_loop_scenario(tmp_path / "s.toml")
+    with pytest.raises(ScenarioError, match=message) as info:
+        compare_variants(path, variants, tmp_path / "cmp")
+    assert info.value.variable == "--variants" and not (tmp_path / "cmp").exists()
+
+
 def test_compare_command_line(tmp_path: Path, open_loop_scenario: Callable[[Path], Path]) -> None:
     path = open_loop_scenario(tmp_path / "s.toml")
     assert main(["compare", str(path), "--variants", "light", "--out", str(tmp_path / "c"), "--stop", "1.0"]) == 0

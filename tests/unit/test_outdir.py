@@ -22,6 +22,15 @@ def test_a_path_that_is_a_file_is_refused(tmp_path: Path) -> None:
     assert f.read_text() == "x"
 
 
+def test_a_device_or_a_pipe_is_refused_as_what_it_is(tmp_path: Path) -> None:
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    for path in (Path("/dev/null"), fifo):
+        with pytest.raises(OutputFolderError, match=r"is not a folder \(a device, a pipe or a socket\)"):
+            open_folder(path)
+    assert Path("/dev/null").is_char_device() and fifo.is_fifo()
+
+
 def test_a_path_under_a_file_is_refused_and_names_the_file(tmp_path: Path) -> None:
     f = tmp_path / "notes.txt"
     f.write_text("x")
