@@ -26,11 +26,11 @@ from pathlib import Path
 from typing import Any
 
 from . import outdir
+from .errors import ScenarioError
 from .execution import RunResult, run
 from .observers import write_json
 from .plots import overlay_metric_figures
 from .report import write_report
-from .errors import ScenarioError
 from .scenario import MetricSpec, Scenario, load_any
 
 __all__ = ["Comparison", "compare_variants", "format_report"]
