@@ -39,7 +39,7 @@ from typing import Any, TextIO
 # compare, osp, plots, preflight, report, ssp and sweep are imported by the commands that use them (issue 13:
 # a run's start-up pays only for what it runs)
 from . import checks, guard, isolation, observers, outdir, placement, plot_worker, program, realtime, signals
-from .errors import ScenarioError, ScenarioWarning, machine_limit, printable, terminal_safe
+from .errors import ScenarioError, ScenarioWarning, machine_limit, printable, terminal_safe, unusable_path
 from .interface import binary_name, load_interface
 from .names import compress_names
 from .process_exit import exit_process
@@ -447,7 +447,7 @@ def _add_compare(sub: Any) -> None:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    variants = [v.strip() for v in args.variants.split(",")] if args.variants else None
+    variants = [v.strip() for v in args.variants.split(",")] if args.variants is not None else None
     from . import compare
 
     # the output folder is checked, created and locked before any FMU is loaded (as run's); warnings are
@@ -532,6 +532,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.handler(args))
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except (OSError, RuntimeError) as exc:  # a path given that cannot be looked up: too long, a loop of links
+        line = unusable_path(exc)
+        if line is None:
+            raise
+        print(f"error: {line}", file=sys.stderr)
         return EXIT_INVALID
 
 

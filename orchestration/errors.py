@@ -305,10 +305,46 @@ def cannot_load(component: str, exc: BaseException) -> SimulationFault:
     return SimulationFault(f"component '{component}': cannot load the FMU: {why}", component=component)
 
 
+NAME_MAX, PATH_MAX = 255, 4095
+"""bytes: the longest file name and path Linux takes (ENAMETOOLONG beyond: it was an internal error)."""
+_SYMLINK_LOOP = "Symlink loop from "  # pathlib's RuntimeError for a loop met by Path.resolve (Python 3.11, 3.12)
+
+
+def _shortened(path: str, limit: int = 100) -> str:
+    return path if len(path) <= limit else f"{path[:60]}...{path[-30:]}"
+
+
+def unusable_path(exc: BaseException) -> str | None:
+    """The one line for an exception raised by a path the user gave that cannot even be looked up: a name or a
+    path too long for the system (``ENAMETOOLONG``), a loop of symbolic links (``ELOOP``, or pathlib's
+    ``RuntimeError: Symlink loop from ...``); None for any other. Each was an internal error wherever a path of a
+    scenario, a sweep, an FMU or a ``--replace`` was first looked at."""
+    import errno as errnos
+    import os
+
+    if isinstance(exc, RuntimeError) and str(exc).startswith(_SYMLINK_LOOP):
+        return f"{_shortened(str(exc)[len(_SYMLINK_LOOP):].strip(chr(39)))}: {_LOOP}"
+    if not isinstance(exc, OSError) or exc.filename is None:
+        return None
+    name = os.fsdecode(exc.filename)
+    if exc.errno == errnos.ELOOP:
+        return f"{_shortened(name)}: {_LOOP}"
+    if exc.errno == errnos.ENAMETOOLONG:
+        longest = max((len(os.fsencode(part)) for part in Path(name).parts), default=0)
+        return (f"{_shortened(name)}: file name too long ({len(os.fsencode(name))} bytes with a name of {longest}; "
+                f"at most {NAME_MAX} bytes a name, {PATH_MAX} in all)")
+    return None
+
+
+_LOOP = "a loop of symbolic links (a link that leads, through others, back to itself)"
+
+
 def not_a_regular_file(path: Path, kind: str, *, a_kind: str, folder: str, device: str = "") -> str:
     """Why ``path``, which is not a regular file, cannot be read as a ``kind`` file (``a_kind``: with its article):
     "``kind`` file not found" only when nothing is there; a folder (``folder``: what a folder is taken for, or how
     an FMU looks) or a device, a pipe, standard input (``device``: what to do instead) named so."""
+    if path.is_symlink() and not path.exists():
+        return f"is a symbolic link that leads nowhere (a loop, or a missing target), not {a_kind} file"
     if path.is_dir():
         return f"is a folder, not {a_kind} file ({folder})"
     if path.exists():

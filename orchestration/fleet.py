@@ -30,7 +30,11 @@ from typing import Any
 from .errors import ScenarioError, suggest
 from .names import split_known
 
-__all__ = ["expand_fleet"]
+__all__ = ["MAX_GENERATED", "expand_fleet"]
+
+MAX_GENERATED = 10_000
+"""Components a fleet may generate (count x template): ``count = 100000000`` took 1.9 GB and minutes before any
+check (a typo's extra zeros); every generated component is an FMU instance, with its files and its memory."""
 
 _FLEET_KEYS = ("count", "template", "start_values")
 
@@ -138,6 +142,10 @@ def expand_fleet(data: Mapping[str, Any], file: str = "<scenario>") -> dict[str,
         if comp not in components:
             raise ScenarioError(f"[fleet]: template component '{comp}' is not in [components]", file=file,
                                 component=comp, suggestions=suggest(comp, components))
+    if count * len(template) > MAX_GENERATED:
+        raise ScenarioError(f"[fleet]: 'count' = {count} vehicles of {len(template)} components would make "
+                            f"{count * len(template)} components; at most {MAX_GENERATED} (a count of at most "
+                            f"{MAX_GENERATED // len(template)})", file=file, variable="count")
     pat = _pattern(template)
     out = {k: copy.deepcopy(v) for k, v in data.items() if k != "fleet"}
 

@@ -175,6 +175,37 @@ def break_loops(conns: Sequence[Connection], instances: Mapping[str, Instance], 
         breaks.append(LoopBreak(pick, _path(cycle), pick.dst.component))
 
 
+def _ordered(names: list[str], hard: Mapping[str, set[str]], soft: Mapping[str, set[str]]) -> list[str]:
+    """``names`` in stepping order: each time the first (in ``names``' order) whose sources have all stepped; when
+    none has (a loop), the one with the fewest sources left (hard ones first), then the first. O(n log n + edges)
+    but for loops (it was O(n^3): a fleet of 1000 vehicles took 5 s to order, 10000 did not finish)."""
+    import heapq
+
+    index = {n: i for i, n in enumerate(names)}
+    waiting = {n: len(hard[n] | soft[n]) for n in names}
+    targets: dict[str, list[str]] = {n: [] for n in names}
+    for n in names:
+        for src in hard[n] | soft[n]:
+            targets[src].append(n)
+    ready = [(index[n], n) for n in names if not waiting[n]]
+    heapq.heapify(ready)
+    remaining, order = set(names), []
+    while remaining:
+        while ready and ready[0][1] not in remaining:  # picked earlier, as a loop's way out
+            heapq.heappop(ready)
+        if ready:
+            pick = heapq.heappop(ready)[1]
+        else:
+            pick = min(remaining, key=lambda n: (len(hard[n] & remaining), len(soft[n] & remaining), index[n]))
+        order.append(pick)
+        remaining.discard(pick)
+        for n in targets[pick]:
+            waiting[n] -= 1
+            if not waiting[n] and n in remaining:
+                heapq.heappush(ready, (index[n], n))
+    return order
+
+
 def gauss_seidel_order(names: list[str], conns: Sequence[Connection], instances: Mapping[str, Instance],
                        delayed: Iterable[Connection] = ()) -> tuple[list[str], list[Connection]]:
     """The stepping order of the components and the connections it delays by one step.
@@ -194,17 +225,7 @@ def gauss_seidel_order(names: list[str], conns: Sequence[Connection], instances:
             continue
         ft = any(c.dst.variable.name in deps for deps in instances[b].dependencies.values())
         (hard if ft else soft)[b].add(a)
-    order: list[str] = []
-    remaining = list(names)
-    while remaining:
-        ready = [n for n in remaining if not (hard[n] | soft[n]) & set(remaining)]
-        if ready:
-            pick = ready[0]
-        else:
-            rem = set(remaining)
-            pick = min(remaining, key=lambda n: (len(hard[n] & rem), len(soft[n] & rem), names.index(n)))
-        order.append(pick)
-        remaining.remove(pick)
+    order = _ordered(names, hard, soft)
     pos = {n: i for i, n in enumerate(order)}
     late = [c for c in conns if pos[c.src.component] >= pos[c.dst.component]]
     return order, late

@@ -28,7 +28,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path, PurePath
 
-from .errors import ScenarioError
+from .errors import NAME_MAX, PATH_MAX, ScenarioError
 
 __all__ = ["LOCK_NAME", "RUN_FILES", "OutputFolder", "OutputFolderError", "check_file_name", "claim"]
 
@@ -41,8 +41,6 @@ class OutputFolderError(ScenarioError):
     """The output folder cannot be used (a file, not writable, in use, holds earlier results)."""
 
 
-NAME_MAX = 255
-"""Bytes of a file or folder name that Linux file systems take (``NAME_MAX``)."""
 
 
 def check_file_name(name: str, *, what: str = "file", file: str | None = None) -> str:
@@ -175,8 +173,6 @@ def _lock(folder: Path) -> int:
         os.close(fd)
 
 
-NAME_MAX, PATH_MAX = 255, 4095
-"""bytes: the longest file name and path Linux takes (ENAMETOOLONG beyond: it was an internal error)."""
 
 
 def _prepare(path: Path) -> tuple[Path, list[Path]]:

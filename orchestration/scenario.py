@@ -91,7 +91,7 @@ from pathlib import Path, PurePath
 from typing import Any
 
 from .checks import check_times, is_positive_number
-from .errors import ScenarioError, not_a_regular_file, printable, suggest
+from .errors import ScenarioError, not_a_regular_file, not_an_fmu_file, printable, suggest, unusable_path
 from .names import split_name, split_text
 from .outdir import check_file_name
 
@@ -401,7 +401,13 @@ def _resolve_path(text: Any, base: Path, file: str, component: str) -> Path:
         raise ScenarioError("fmu must be a non-empty path string", file=file, component=component,
                             variable="fmu")
     p = Path(text).expanduser()
-    return (p if p.is_absolute() else (base / p)).resolve()
+    try:
+        return (p if p.is_absolute() else (base / p)).resolve()
+    except (OSError, RuntimeError) as exc:  # a name too long, a loop of symbolic links
+        line = unusable_path(exc)
+        if line is None:
+            raise
+        raise ScenarioError(line, file=file, component=component, variable="fmu") from exc
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:
@@ -750,10 +756,10 @@ def _replace(sc: Scenario, comp: str, spec: Any, base: Path, where: str) -> None
         start = dict(_table(spec.get("start_values", {}), "start_values", sc.file, comp))
         spec = spec["fmu"]
     old = sc.components[comp]
-    new_path = _resolve_path(spec, base, sc.file, comp)
-    if not new_path.is_file():
-        raise ScenarioError(f"{where}: replacement FMU not found: {new_path}", file=sc.file, component=comp,
-                            variable="fmu")
+    new_path, there = _looked_up(_resolve_path(spec, base, sc.file, comp), where, sc.file, comp)
+    if not there:
+        raise ScenarioError(f"{where}: replacement FMU {new_path}: {not_an_fmu_file(new_path)}", file=sc.file,
+                            component=comp, variable="fmu")
     sc.components[comp] = ComponentSpec(name=comp, fmu=new_path, step_multiple=old.step_multiple,
                                         start_values=start, direct_feedthrough=None,
                                         description=old.description, replaced_from=old.fmu,
@@ -911,6 +917,20 @@ def _absolute_fmus(data: dict, base: Path) -> dict:
     return data
 
 
+def _looked_up(path: Path, where: str, file: str, component: str | None = None) -> tuple[Path, bool]:
+    """``path`` resolved, and whether it is a regular file; a path that cannot be looked up (a name too long, a
+    loop of symbolic links) a :class:`ScenarioError` naming ``where`` in ``file``."""
+    try:
+        resolved = path.resolve()
+        return resolved, resolved.is_file()
+    except (OSError, RuntimeError) as exc:
+        line = unusable_path(exc)
+        if line is None:
+            raise
+        raise ScenarioError(f"{where}: {line}", file=file, component=component,
+                            variable="fmu" if component else where) from exc
+
+
 def _not_a_file(p: Path) -> str:
     """Why ``p``, which is not a regular file, cannot be read as a scenario (it was "not found" even when there)."""
     return not_a_regular_file(p, "scenario", a_kind="a scenario",
@@ -946,6 +966,10 @@ def _read_toml(p: Path) -> tuple[dict, bytes]:
 _EXTENDS_KEYS = ("file", "sections")
 
 
+_NOT_INHERITED = ("extends", "name", "variants")
+"""Top-level keys of a scenario that ``extends`` never takes from its base file."""
+
+
 def _extends_spec(parent: Any, file: str) -> tuple[str, list[str] | None]:
     """(base file, the sections to take from it or None for all) of an ``extends`` value."""
     if isinstance(parent, dict):
@@ -953,10 +977,11 @@ def _extends_spec(parent: Any, file: str) -> tuple[str, list[str] | None]:
         sections = parent.get("sections")
         if sections is not None:
             sections = _str_list(sections, "extends.sections", file)
+            inheritable = [k for k in _TOP_KEYS if k not in _NOT_INHERITED]
             for sec in sections:
-                if sec not in _TOP_KEYS or sec in ("extends", "name", "variants"):
+                if sec not in inheritable:
                     raise ScenarioError(f"extends.sections: '{sec}' is not a section a scenario can inherit",
-                                        file=file, variable=sec, suggestions=suggest(sec, _TOP_KEYS))
+                                        file=file, variable=sec, suggestions=suggest(sec, inheritable))
         parent = parent.get("file")
     else:
         sections = None
@@ -972,10 +997,11 @@ def _resolve_extends(data: dict, folder: Path, file: str, seen: tuple[Path, ...]
     if raw is None:
         return data, None
     parent, sections = _extends_spec(raw, file)
-    base_path = (folder / Path(parent).expanduser()).resolve()
-    if not base_path.is_file():
-        raise ScenarioError(f"extends: scenario file '{parent}' not found ({base_path})", file=file,
-                            variable="extends")
+    base_path, there = _looked_up(folder / Path(parent).expanduser(), "extends", file)
+    if not there:
+        why = (f"scenario file '{parent}' not found" if not (base_path.exists() or base_path.is_symlink())
+               else f"'{parent}' {_not_a_file(base_path)}")
+        raise ScenarioError(f"extends: {why} ({base_path})", file=file, variable="extends")
     base, base_sha = read_scenario_table(base_path, seen)
     base.pop("variants", None)
     base.pop("name", None)

@@ -1,0 +1,129 @@
+"""Careless inputs of stop 26's battery: paths that cannot be looked up, sizes without a bound, options given
+empty. Each was an internal error, minutes of work or a silent surprise; each is now one line, exit status 2.
+
+The FMUs are the Modelica Reference-FMUs (Feedthrough, FMI 2.0), compiled from their BSD sources.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+from helpers import error_lines, run_cli
+from helpers import write_file as write
+
+pytestmark = pytest.mark.integration
+
+LONG = "L" * 300  # a file name over NAME_MAX (255 bytes)
+
+
+def scenario(tmp_path: Path, fmus, body: str = "", name: str = "s.toml") -> Path:
+    fmu = fmus[("Feedthrough", "2")]
+    path = tmp_path / name
+    path.write_text(f'[simulation]\nstop = 1.0\nstep = 0.1\n[components.a]\nfmu = "{fmu}"\n{body}')
+    return path
+
+
+def one_line(args: list[str], tmp_path: Path) -> str:
+    """The one error line of ``uuv-cosim ARGS``, which must exit 2 without a traceback or an internal error, and
+    leave its private temporary folder empty."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir(exist_ok=True)
+    done = run_cli(args, tmp)
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr and "internal error" not in done.stderr, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert list(tmp.iterdir()) == []
+    return line
+
+
+@pytest.fixture
+def link_loop(tmp_path: Path) -> Path:
+    (tmp_path / "loop2.toml").symlink_to("loop1.toml")
+    (tmp_path / "loop1.toml").symlink_to("loop2.toml")
+    return tmp_path / "loop1.toml"
+
+
+def test_a_file_name_too_long_is_named_in_every_command(tmp_path: Path, fmus) -> None:
+    """``OSError: [Errno 36] File name too long`` was an internal error for every input path but ``--out``."""
+    s = scenario(tmp_path, fmus)
+    cases = [["run", str(tmp_path / f"{LONG}.toml"), "--out", str(tmp_path / "o")],
+             ["inspect", str(tmp_path / f"{LONG}.fmu")],
+             ["validate", str(tmp_path / f"{LONG}.fmu")],
+             ["run", str(tmp_path / f"{LONG}.ssp"), "--out", str(tmp_path / "o")],
+             ["sweep", str(tmp_path / f"{LONG}.toml"), "--out", str(tmp_path / "o")],
+             ["run", str(s), "--replace", f"a={tmp_path / LONG}.fmu", "--out", str(tmp_path / "o")]]
+    for args in cases:
+        line = one_line(args, tmp_path)
+        assert "file name too long" in line and "a name of 30" in line and "at most 255 bytes a name" in line, line
+    assert not (tmp_path / "o").exists()
+
+
+def test_long_names_inside_a_scenario_name_the_scenario_and_its_key(tmp_path: Path, fmus) -> None:
+    extends = tmp_path / "e.toml"
+    extends.write_text(f'extends = "{LONG}.toml"\n')
+    line = one_line(["validate", str(extends)], tmp_path)
+    assert line.startswith(f"error: {extends}, variable 'extends'") and "file name too long" in line
+    component = scenario(tmp_path, fmus, name="c.toml").read_text().replace('fmu = "', f'fmu = "{LONG}', 1)
+    (tmp_path / "c.toml").write_text(component)
+    assert "file name too long" in one_line(["validate", str(tmp_path / "c.toml")], tmp_path)
+
+
+def test_a_loop_of_symbolic_links_is_named_as_such(tmp_path: Path, fmus, link_loop: Path) -> None:
+    """``RuntimeError: Symlink loop from ...`` (pathlib) was an internal error; a loop given to ``run`` was
+    "scenario file not found"."""
+    s = scenario(tmp_path, fmus)
+    assert "a loop of symbolic links" in one_line(["inspect", str(link_loop)], tmp_path)
+    line = one_line(["run", str(link_loop), "--out", str(tmp_path / "o")], tmp_path)
+    assert "is a symbolic link that leads nowhere (a loop, or a missing target)" in line
+    line = one_line(["run", str(s), "--replace", f"a={link_loop}", "--out", str(tmp_path / "o")], tmp_path)
+    assert "component 'a', variable 'fmu'" in line and "a loop of symbolic links" in line
+    e = write(tmp_path, 'extends = "loop1.toml"\n', "e.toml")
+    line = one_line(["validate", str(e)], tmp_path)
+    assert "variable 'extends'" in line and "a loop of symbolic links" in line
+
+
+@pytest.mark.parametrize(("target", "words"), [
+    ("/tmp", "is a folder, not a scenario file"),
+    ("/dev/zero", "is not a regular file (a pipe, a device, standard input)"),
+    ("fifo", "is not a regular file (a pipe, a device, standard input)"),
+    ("nothere.toml", "scenario file 'nothere.toml' not found"),
+])
+def test_extends_names_what_its_target_is(tmp_path: Path, target: str, words: str) -> None:
+    """A folder, a device or a pipe named by ``extends`` was "scenario file ... not found"."""
+    os.mkfifo(tmp_path / "fifo")
+    e = write(tmp_path, f'extends = "{target}"\n', "e.toml")
+    line = one_line(["validate", str(e)], tmp_path)
+    assert "variable 'extends'" in line and words in line, line
+
+
+def test_a_fleet_count_with_extra_zeros_is_refused_at_once(tmp_path: Path, fmus) -> None:
+    """``count = 100000000`` took 1.9 GB and was still expanding after 120 s."""
+    s = scenario(tmp_path, fmus, '[fleet]\ntemplate = ["a"]\ncount = 100000000\n')
+    line = one_line(["validate", str(s)], tmp_path)
+    assert "variable 'count'" in line and "would make 100000000 components; at most 10000" in line, line
+
+
+def test_a_fleet_at_the_limit_validates(tmp_path: Path, fmus) -> None:
+    """10000 components: the stepping order was cubic in the components (1000 took 5 s, 10000 did not end)."""
+    s = scenario(tmp_path, fmus, '[fleet]\ntemplate = ["a"]\ncount = 10000\n')
+    done = run_cli(["validate", str(s)], timeout=240)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "a_10000" in done.stdout  # its report lists every vehicle built
+
+
+def test_inheriting_variants_suggests_only_sections_that_can_be_inherited(tmp_path: Path, fmus) -> None:
+    scenario(tmp_path, fmus, name="base.toml")
+    e = write(tmp_path, 'extends = { file = "base.toml", sections = ["variants"] }\n', "e.toml")
+    line = one_line(["validate", str(e)], tmp_path)
+    assert "'variants' is not a section a scenario can inherit" in line
+    assert "did you mean 'variants'" not in line and "'variants' or" not in line, line
+
+
+def test_compare_with_an_empty_variants_option_is_refused(tmp_path: Path, fmus) -> None:
+    """``--variants ''`` ran every variant of the file (``--variants ','`` was refused)."""
+    s = scenario(tmp_path, fmus, '[variants.v]\nstart_values = { a = { Float64_fixed_parameter = 2.0 } }\n')
+    line = one_line(["compare", str(s), "--variants", "", "--out", str(tmp_path / "c")], tmp_path)
+    assert "variable '--variants'" in line and "has an empty name" in line
+    assert not (tmp_path / "c").exists()
