@@ -758,8 +758,9 @@ def _replace(sc: Scenario, comp: str, spec: Any, base: Path, where: str) -> None
     old = sc.components[comp]
     new_path, there = _looked_up(_resolve_path(spec, base, sc.file, comp), where, sc.file, comp)
     if not there:
-        raise ScenarioError(f"{where}: replacement FMU {new_path}: {not_an_fmu_file(new_path)}", file=sc.file,
-                            component=comp, variable="fmu")
+        why = (f"replacement FMU not found: {new_path}" if not (new_path.exists() or new_path.is_symlink())
+               else f"replacement FMU {new_path}: {not_an_fmu_file(new_path)}")
+        raise ScenarioError(f"{where}: {why}", file=sc.file, component=comp, variable="fmu")
     sc.components[comp] = ComponentSpec(name=comp, fmu=new_path, step_multiple=old.step_multiple,
                                         start_values=start, direct_feedthrough=None,
                                         description=old.description, replaced_from=old.fmu,
