@@ -35,9 +35,10 @@ from typing import Any
 from xml.etree import ElementTree as ET
 
 from .errors import ScenarioError, suggest
-from .interface import TEXT_VALUE, FMUInterface, load_interface
+from .interface import FMUInterface, load_interface
 from .names import format_name
-from .scenario import Scenario, apply_overrides, parse_scenario
+from .scenario import Scenario, apply_overrides, parse_scenario, whole_steps
+from .ssp_structure import shown, xml_number, xml_value
 
 __all__ = ["OSP_MD_NS", "OSP_NS", "import_osp", "is_osp_path", "osp_table"]
 
@@ -53,13 +54,12 @@ def _child(el: ET.Element, name: str) -> ET.Element | None:
     return next((c for c in el if _tag(c) == name), None)
 
 
-def _number(el: ET.Element | None, file: str, what: str) -> float | None:
+def _number(el: ET.Element | None, file: str, what: str, *, positive: bool = False) -> float | None:
+    """The finite number (> 0 when ``positive``) of an element's text (:func:`xml_number`); None when the element
+    is absent or empty."""
     if el is None or el.text is None or not el.text.strip():
         return None
-    try:
-        return float(el.text)
-    except ValueError as exc:
-        raise ScenarioError(f"{what} '{el.text.strip()}' is not a number", file=file, variable=what) from exc
+    return xml_number(el.text, what, file, variable=what, positive=positive)
 
 
 def is_osp_path(path: str | Path) -> bool:
@@ -85,13 +85,24 @@ def _initial_value(iv: ET.Element, file: str, comp: str) -> tuple[str, Any]:
                             component=comp, variable=name or None)
     kind, text = _tag(typed), typed.get("value", "")
     try:
-        return name, TEXT_VALUE[kind](text)
+        return name, xml_value(kind, text)
     except KeyError as exc:
         raise ScenarioError(f"InitialValue of type {kind} is not supported (Real, Integer, Boolean, String are)",
                             file=file, component=comp, variable=name) from exc
     except ValueError as exc:
-        raise ScenarioError(f"InitialValue {kind} value '{text}' is not valid", file=file, component=comp,
+        raise ScenarioError(f"InitialValue {kind} value '{shown(text)}' is not valid", file=file, component=comp,
                             variable=name) from exc
+
+
+def _step_multiple(text: str, base_step: float, file: str, comp: str) -> int:
+    """The step multiple of a simulator's ``stepSize`` attribute: a finite number > 0 (:func:`xml_number`) and a
+    whole multiple of the base step."""
+    size = xml_number(text, "Simulator stepSize", file, component=comp, variable="stepSize", positive=True)
+    m = whole_steps(size, base_step)
+    if m is None:
+        raise ScenarioError(f"stepSize {size:g} s is not a whole multiple of the base step {base_step:g} s",
+                            file=file, component=comp, variable="stepSize")
+    return m
 
 
 def _simulators(root: ET.Element, folder: Path, base_step: float, file: str) -> dict[str, dict[str, Any]]:
@@ -108,12 +119,8 @@ def _simulators(root: ET.Element, folder: Path, base_step: float, file: str) -> 
         if not fmu.is_file():
             raise ScenarioError(f"source '{source}' not found ({fmu})", file=file, component=name, variable="source")
         table: dict[str, Any] = {"fmu": str(fmu)}
-        if el.get("stepSize"):
-            m = float(el.get("stepSize", "")) / base_step
-            if abs(m - round(m)) > 1e-9 * max(1.0, m) or round(m) < 1:
-                raise ScenarioError(f"stepSize {el.get('stepSize')} s is not a whole multiple of the base step "
-                                    f"{base_step:g} s", file=file, component=name, variable="stepSize")
-            table["step_multiple"] = round(m)
+        if el.get("stepSize") is not None:
+            table["step_multiple"] = _step_multiple(el.get("stepSize", ""), base_step, file, name)
         ivs = _child(el, "InitialValues")
         if ivs is not None:
             table["start_values"] = dict(_initial_value(iv, file, name) for iv in ivs)
@@ -231,10 +238,12 @@ def osp_table(path: str | Path, *, step: float | None = None, stop: float | None
     if algorithm != "fixedStep":
         raise ScenarioError(f"<Algorithm>{algorithm}</Algorithm> is not supported (fixedStep is)", file=file,
                             variable="Algorithm")
-    base = _number(_child(root, "BaseStepSize"), file, "BaseStepSize") or step
+    base = _number(_child(root, "BaseStepSize"), file, "BaseStepSize", positive=True)
+    base = base if base is not None else step
     if base is None:
         raise ScenarioError("no BaseStepSize; give one (--step)", file=file, variable="BaseStepSize")
-    end = _number(_child(root, "EndTime"), file, "EndTime") or stop
+    end = _number(_child(root, "EndTime"), file, "EndTime")
+    end = end if end is not None else stop
     if end is None:
         raise ScenarioError("no EndTime; give a stop time (--stop)", file=file, variable="EndTime")
     comps = _simulators(root, p.parent, float(step or base), file)

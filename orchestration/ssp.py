@@ -9,6 +9,9 @@
     resources/<component>.ssv    the parameter values, when ``parameter_files=True``
                                  (else they are inline in the SSD)
 
+Member names derived from a name (a component's, an FMU file's) are plain file names of ``resources/``
+(:func:`safe_file_name`: ``../evil`` -> ``_evil.ssv``), unique regardless of case.
+
 Every input and output gets a connector, and every parameter with a start value, except those of
 type Enumeration that no connection uses (an SSD need not list every variable, and libcosim cannot
 read Enumeration connectors at all). A connected Enumeration variable's connector is
@@ -35,6 +38,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
+import re
 import tempfile
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
@@ -49,7 +53,8 @@ from .scenario import Scenario, scenario_table
 from .system import Instance, System, build_system
 
 __all__ = ["FMU_MIME", "NS", "OSP_ANNOTATION", "SSD_NAME", "UUV_ANNOTATION", "ExportedSSP", "check_output_file",
-           "check_ssp_destination", "export_ssp", "fmu_file_names", "scenario_annotation", "ssd_text"]
+           "check_ssp_destination", "export_ssp", "fmu_file_names", "safe_file_name", "scenario_annotation",
+           "ssd_text"]
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -102,6 +107,37 @@ class ExportedSSP:
     fmus: dict[str, str]
     parameter_set: str
     step: float
+
+
+_UNSAFE = re.compile('[\x00-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069/\\\\:*?"<>|%#]')
+"""Characters no exported file name holds: path separators, controls, what Windows or a URI reserves."""
+_RESERVED = {"CON", "PRN", "AUX", "NUL", *(f"{d}{i}" for d in ("COM", "LPT") for i in range(1, 10))}
+MAX_MEMBER_BYTES = 120
+"""The longest file name (UTF-8 bytes, before its suffix and a ``_N``) an export derives from a name."""
+
+
+def safe_file_name(name: str, suffix: str = "") -> str:
+    """A file name made of ``name`` (a component's, an FMU's stem) that is one plain file in any folder of an
+    archive and on any file system: path separators, control characters and what Windows or a URI reserves
+    (``: * ? " < > | % #``) as ``_``, leading and trailing dots and blanks removed (``../evil`` -> ``_evil``),
+    a Windows device name prefixed with ``_``, cut to :data:`MAX_MEMBER_BYTES`; then ``suffix``.
+    A name that needs none of this is kept as it is (``DP Controller``)."""
+    safe = _UNSAFE.sub("_", name).strip(" .")
+    safe = safe.encode()[:MAX_MEMBER_BYTES].decode(errors="ignore").rstrip(" .") or "_"
+    if safe.partition(".")[0].upper() in _RESERVED:
+        safe = "_" + safe
+    return safe + suffix
+
+
+def _unique_file(stem: str, suffix: str, taken: Callable[[str], bool]) -> str:
+    """``<stem><suffix>`` (:func:`safe_file_name`), or the first of ``<stem>_2<suffix>``, ``<stem>_3<suffix>``, ...
+    not ``taken`` (``taken`` sees the name in lower case: two names that differ only in case are one file on
+    Windows and macOS)."""
+    base = safe_file_name(stem)
+    out, i = base + suffix, 2
+    while taken(out.casefold()):
+        out, i = f"{base}_{i}{suffix}", i + 1
+    return out
 
 
 def _unique(name: str, taken: Callable[[str], bool]) -> str:
@@ -225,8 +261,10 @@ def fmu_file_names(system: System | Scenario) -> dict[str, str]:
     for n, path in fmus.items():
         fmu = path.resolve()
         if fmu not in by_file:
-            used = set(by_file.values())
-            by_file[fmu] = _unique(fmu.name, used.__contains__)
+            used = {name.casefold() for name in by_file.values()}
+            fmu_suffix = fmu.name.lower().endswith(".fmu") and len(fmu.name) > 4
+            stem, suffix = (fmu.name[:-4], fmu.name[-4:]) if fmu_suffix else (fmu.name, "")
+            by_file[fmu] = _unique_file(stem, suffix, used.__contains__)
         out[n] = by_file[fmu]
     return out
 
@@ -273,8 +311,9 @@ def _bindings(comp: ET.Element, n: str, inst: Instance, parameter_set: str, para
         return
     bindings = ET.SubElement(comp, q("ssd", "ParameterBindings"))
     ps = _parameter_set(parameter_set, values)
-    if parameter_files:
-        path = f"resources/{n}.ssv"
+    if parameter_files:  # one plain file of resources/ per component, whatever its name ("../x", "a/b")
+        used = {p.casefold() for p in ssv_files}
+        path = "resources/" + _unique_file(n, ".ssv", lambda name: f"resources/{name}" in used)
         ET.SubElement(bindings, q("ssd", "ParameterBinding"), {"type": "application/x-ssp-parameter-set",
                                                                "source": path})
         ssv_files[path] = _xml(ps)
@@ -340,7 +379,7 @@ def ssd_text(system: System, *, parameter_set: str = "default", parameter_files:
     parameter_set : str
         Name of the parameter sets.
     parameter_files : bool
-        Write each component's values to ``resources/<component>.ssv`` instead of inline.
+        Write each component's values to ``resources/<component>.ssv`` (:func:`safe_file_name`) instead of inline.
     fmu_sources : mapping, optional
         Component -> ``source`` URI (default ``resources/<file>.fmu``).
 

@@ -27,15 +27,18 @@ an error naming the element.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 from xml.etree import ElementTree as ET
 
 from .errors import ScenarioError, suggest
+from .interface import TEXT_VALUE
 from .ssp import NS
 
-__all__ = ["Flat", "Hop", "Node", "compose", "flatten", "resolve_connections", "unit_conversion", "xml_child",
-           "xml_children", "xml_local"]
+__all__ = ["Flat", "Hop", "Node", "compose", "flatten", "resolve_connections", "shown", "unit_conversion",
+           "xml_child", "xml_children", "xml_local", "xml_number", "xml_value"]
 
 Node = tuple[str, str, str]
 """``("c", component, connector)`` or ``("s", system path, connector)``; the top-level system's path is ``""``."""
@@ -61,6 +64,43 @@ def xml_child(el: ET.Element | None, prefix: str, name: str) -> ET.Element | Non
     """The first child of ``el`` named ``prefix:name``, or None."""
     found = xml_children(el, prefix, name)
     return found[0] if found else None
+
+
+def shown(text: str, limit: int = 40) -> str:
+    """``text`` for a message: itself, or its start and its length when longer than ``limit`` (a number of
+    5000 digits)."""
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
+
+
+def xml_value(typ: str, text: str) -> Any:
+    """The value of an SSP/OSP value element ``typ`` (``Real``, ``Integer``, ``Boolean``, ``String``) from its
+    ``value`` text (:data:`~orchestration.interface.TEXT_VALUE`), without the digit separators Python reads and
+    XML Schema does not (``1_000``), an Integer within the 64 bits of the widest FMI integer. Raises ``KeyError``
+    for another type, ``ValueError`` for text it cannot read."""
+    value = TEXT_VALUE[typ](text)
+    if (typ in ("Real", "Integer") and "_" in text) or (typ == "Integer" and not -2**63 <= value < 2**64):
+        raise ValueError(text)
+    return value
+
+
+def xml_number(text: str | None, label: str, file: str, *, component: str | None = None,
+               variable: str | None = None, positive: bool = False) -> float:
+    """The finite number (xs:double; > 0 when ``positive``) an XML attribute or element holds, ``label`` naming it
+    in the message: text that is no number (empty, ``x``, ``1_0``), NaN, an infinity (also ``1e999``, or an
+    integer of thousands of digits), or not > 0 refused in one line (:class:`~orchestration.errors.ScenarioError`)."""
+    raw = "" if text is None else text.strip()
+    try:
+        value = xml_value("Real", raw)
+    except ValueError:
+        problem = "is not a number"
+    else:
+        if not math.isfinite(value):
+            problem = "is not a finite number"
+        elif positive and value <= 0:
+            problem = "must be a number > 0"
+        else:
+            return value
+    raise ScenarioError(f'{label} "{shown(raw)}" {problem}', file=file, component=component, variable=variable)
 
 
 @dataclass(frozen=True)
@@ -111,18 +151,31 @@ def _transform(c: ET.Element, file: str, where: str, target: str) -> tuple[float
         if tag != "LinearTransformation" or uri != NS["ssc"]:
             raise ScenarioError(f"{where}: ssc:{tag} is not supported (ssc:LinearTransformation is)", file=file,
                                 component=target)
-        try:
-            factor, offset = float(child.get("factor", "1")), float(child.get("offset", "0"))
-        except ValueError as exc:
-            raise ScenarioError(f"{where}: ssc:LinearTransformation factor/offset is not a number", file=file,
-                                component=target) from exc
+        factor, offset = (xml_number(child.get(key, default), f"{where}: ssc:LinearTransformation {key}", file,
+                                     component=target) for key, default in (("factor", "1"), ("offset", "0")))
     return factor, offset
 
 
+_REQUIRED = ("startConnector", "endConnector")
+"""The attributes SSP 1.0 requires of an ``ssd:Connection`` (without ``startElement`` / ``endElement`` it starts
+or ends at a connector of the system it is written in)."""
+
+
+def _check_connection(c: ET.Element, file: str, where: str) -> None:
+    """A connection with every attribute SSP 1.0 requires (:data:`_REQUIRED`), else refused naming what it has."""
+    missing = [a for a in _REQUIRED if not c.get(a)]
+    if missing:
+        has = ", ".join(f'{k}="{shown(v)}"' for k, v in c.attrib.items()) or "no attributes"
+        raise ScenarioError(f"{where} ({has}): no {' and no '.join(missing)} (SSP 1.0 requires "
+                            f"{' and '.join(_REQUIRED)})", file=file)
+
+
 def _connections(flat: Flat, system_el: ET.Element, prefix: str, file: str) -> None:
+    """Each ``ssd:Connection`` of ``system_el`` (the system ``prefix``) as a hop of ``flat``."""
     where_system = f"system '{prefix}'" if prefix else "the system"
     for i, c in enumerate(xml_children(xml_child(system_el, "ssd", "Connections"), "ssd", "Connection"), start=1):
         where = f"{where_system}, connection #{i}"
+        _check_connection(c, file, where)
         start = _node(flat, prefix, c.get("startElement"), c.get("startConnector", ""), file, where)
         end = _node(flat, prefix, c.get("endElement"), c.get("endConnector", ""), file, where)
         factor, offset = _transform(c, file, where, end[1])
@@ -136,8 +189,9 @@ def flatten(system_el: ET.Element, file: str, flat: Flat | None = None, prefix: 
     Raises
     ------
     ScenarioError
-        An element that is neither a component nor a system (named), a name used twice, an unknown
-        element in a connection (with suggestions), an unsupported transformation.
+        An element that is neither a component nor a system (named), a name used twice, a connection
+        without ``startConnector`` or ``endConnector``, an unknown element in a connection (with
+        suggestions), an unsupported transformation, a factor or offset that is not a finite number.
     """
     flat = flat if flat is not None else Flat(systems={"": system_el})
     for el in list(xml_child(system_el, "ssd", "Elements") or []):
