@@ -312,11 +312,18 @@ def overlay_metric_figures(out_dir: str | Path, results: Mapping[str, Any], metr
 
 
 def _sweep_curves(ax: Any, ok: Any, x: str, col: str) -> None:
+    import pandas as pd
+
+    numeric = pd.api.types.is_numeric_dtype(ok[x])  # a String (or mixed) parameter: its values as categories
+    labels = [] if numeric else sorted(ok[x].astype(str).unique())
     for variant, group in ok.groupby("variant"):
-        g = group.sort_values(x)
-        ax.plot(g[x].astype(float), g[col].astype(float), "o-", label=variant or "base")
-    xs = ok[x].astype(float)
-    if xs.min() > 0 and xs.max() / xs.min() >= 10:
+        xs = group[x].astype(float) if numeric else group[x].astype(str).map(labels.index)
+        order = xs.argsort()
+        ax.plot(xs.iloc[order], group[col].astype(float).iloc[order], "o-" if numeric else "o",
+                label=variant or "base")
+    if not numeric:
+        ax.set_xticks(range(len(labels)), labels)
+    elif (xs := ok[x].astype(float)).min() > 0 and xs.max() / xs.min() >= 10:
         ax.set_xscale("log")
     ys = ok[col].astype(float)
     if ys.min() > 0 and ys.max() / ys.min() >= 10:

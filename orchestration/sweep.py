@@ -33,6 +33,12 @@ Every value is checked at load: lists are TOML arrays (``variants = "baseline"``
 into characters), ``seed`` an integer >= 0, ``samples`` and ``num`` integers >= 1, a design of at most
 :data:`MAX_RUNS` runs, a ``name`` usable as a folder name; a ``simulation.*`` target other than
 :data:`SIM_TARGETS` is refused (``simulation.seed`` receives each run's seed through ``run_seed_to``).
+Before the output folder is written and any worker starts (:func:`check_runs`), every target is resolved
+against the scenario's FMUs, named by its entry (``parameters[0].name``) when it does not resolve; every value
+of a list is checked against its variable's type, by index (``parameters[0].values[1] = "x" is a string; the
+Float64 variable takes a finite number``: String, Boolean and Enumeration parameters are swept like the others,
+their values tabled as they are); and every run's time grid, step multiples and recorder memory, as ``run``
+checks its own.
 
 Grid and list parameters form a Cartesian product; the random parameters (uniform, normal) are
 drawn ``samples`` times with ``scipy.stats.qmc`` (Latin hypercube, scrambled Sobol) or a seeded
@@ -64,7 +70,7 @@ from typing import Any
 import numpy as np
 
 from .checks import is_positive_number
-from .errors import ScenarioError, suggest
+from .errors import ScenarioError, not_a_regular_file, suggest
 from .signals import signal_name
 
 __all__ = [
@@ -100,6 +106,50 @@ def _is_number(value: Any) -> bool:
 def _is_count(value: Any) -> bool:
     """An integer >= 1 (a bool or a float such as 2.0 is not one)."""
     return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+
+
+_EXPECTED = {"real": "a finite number (an integer or a float, not true or false)",
+             "integer": "an integer (not a float, not true or false)", "boolean": "true or false",
+             "string": "a string"}
+"""What a start value of each kind of variable must be (as :func:`orchestration.system.build_system` converts it)."""
+
+
+def _fits(kind: str, value: Any) -> bool:
+    """Whether ``value`` is a start value of a variable of this kind (``real``, ``integer``, ``boolean``, ``string``):
+    the rule of the scenario's start values (a bool is no number, a float no integer)."""
+    if kind == "real":
+        return _is_number(value)
+    if kind == "integer":
+        return isinstance(value, int) and not isinstance(value, bool)
+    if kind == "boolean":
+        return isinstance(value, bool)
+    return kind == "string" and isinstance(value, str)
+
+
+def _toml_text(value: Any) -> str:
+    """``value`` as it reads in a TOML file (``true``, ``"x"``, ``1.5``), for messages."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_text(v) for v in value) + "]"
+    return repr(value)
+
+
+def _what(value: Any) -> str:
+    """What ``value`` is, for messages: ``a string``, ``a boolean``, ``an integer``, ``a float`` ..."""
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int):
+        return "an integer"
+    if isinstance(value, float):
+        return "a float" if math.isfinite(value) else "a number that is not finite"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list | dict):
+        return "a list" if isinstance(value, list) else "a table"
+    return f"a {type(value).__name__}"  # a TOML date or time
 
 
 def _str_list(value: Any, what: str, file: str, variable: str, *, example: str) -> list[str]:
@@ -270,6 +320,9 @@ def _parse_parameter(i: int, t: Mapping[str, Any], file: str) -> ParameterSpec:
         raise _fail(f"{where} '{name}': 'values' must not be empty", file, "values")
     if spec.nominal and len(spec.nominal) != len(spec.targets or (name,)):
         raise _fail(f"{where} '{name}': 'nominal' needs one value per target", file, "nominal")
+    if spec.nominal and (k := next((k for k, v in enumerate(spec.values) if not _is_number(v)), None)) is not None:
+        raise _fail(f"{where} '{name}': values[{k}] = {_toml_text(spec.values[k])} is {_what(spec.values[k])}; with "
+                    "'nominal' each value is a factor: a finite number", file, "values")
     for target in spec.targets or (name,):
         if target.startswith("simulation."):
             _check_sim_target(spec, target, where, file)
@@ -313,7 +366,10 @@ def _sweep_target(sw: Mapping[str, Any], path: Path | None, file: str) -> tuple[
     base = path.parent if path else Path.cwd()
     scenario = (base / sw["scenario"]).resolve()
     if not scenario.is_file():
-        raise _fail(f"[sweep]: scenario file not found: {scenario}", file, "scenario")
+        if not (scenario.exists() or scenario.is_symlink()):
+            raise _fail(f"[sweep]: scenario file not found: {scenario}", file, "scenario")
+        why = not_a_regular_file(scenario, "scenario", a_kind="a scenario", folder="a sweep names its TOML file")
+        raise _fail(f"[sweep]: scenario {scenario} {why}", file, "scenario")
     if "variants" in sw and "variant" in sw:
         raise _fail("[sweep]: give 'variants' (a list) or 'variant', not both", file, "variants")
     variants: list[str | None] = [None]
@@ -426,7 +482,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
     """Read and check a sweep TOML file."""
     p = Path(path).expanduser().resolve()
     if not p.is_file():
-        raise _fail("sweep file not found", str(p))
+        raise _fail(not_a_regular_file(p, "sweep", a_kind="a sweep", folder="give the sweep's TOML file"), str(p))
     from .scenario import loads_toml
 
     try:
@@ -621,51 +677,157 @@ def _child_main(spec_file: str, row_file: str) -> None:
     exit_process(0)
 
 
+@dataclass
+class _Variant:
+    """What :func:`check_runs` resolves once per variant, to check each of its runs without building a system."""
+
+    interfaces: dict[str, Any]
+    base: Any
+    """The variant's experiment before any sweep override (its :class:`~orchestration.scenario.SimulationSpec`)."""
+    recorded: int
+    """Signals a run records (what its recorder keeps in memory, as :func:`execute_run` runs it)."""
+    multiples: tuple[tuple[str, int], ...]
+    """(component, step_multiple) of the components whose FMU cannot change its communication step."""
+    refs: dict[str, list[Any]] = field(default_factory=dict)
+    grids: set[tuple[Any, ...]] = field(default_factory=set)
+
+
 def check_runs(spec: SweepSpec, runs: Sequence[RunSpec]) -> None:
     """Check, before any worker starts, what every run would check: variants, parameter names and values.
 
-    Each variant's first run is loaded and resolved against the FMUs' model descriptions (names,
+    For each variant, every parameter's targets (and ``run_seed_to``'s) are resolved against its
+    scenario and FMUs, naming the sweep file's entry (``parameters[0].name``), and every value of a
+    list parameter is checked against its variable's type (:func:`_check_names_and_types`); then
+    the variant's first run is loaded and resolved against the FMUs' model descriptions (names,
     types, ranges of the start values); the metrics asked for must exist. Then every run's values
     are checked against the ``min``/``max`` its FMU declares and its FMI integer type's range
     (:func:`_check_run_values`, no system built per run), so an out-of-range sample anywhere in
-    the design refuses the sweep, whatever the sampling order. A value at an inclusive bound
-    (``m = 0`` where ``min = 0``) passes: only the FMU refuses it, at initialisation, and that run
-    is a failed row with the FMU's own message.
+    the design refuses the sweep, whatever the sampling order; and every run's time grid, the
+    memory its recorder needs (:func:`orchestration.checks.check_memory`, as ``run`` refuses
+    ``--step 1e-12``) and its components' step multiples (:func:`_check_run_grid`). A value at an
+    inclusive bound (``m = 0`` where ``min = 0``) passes: only the FMU refuses it, at
+    initialisation, and that run is a failed row with the FMU's own message.
 
     Raises
     ------
     ScenarioError
         Naming the sweep file and the first bad variant, parameter, value (with its run) or metric.
     """
+    from .checks import available_memory
+
+    variants: dict[str | None, _Variant] = {}
+    memory = available_memory()
+    for run in runs:
+        if run.variant not in variants:
+            variants[run.variant] = _check_variant(spec, run)
+        _check_run_grid(spec, run, variants[run.variant], memory)
+        _check_run_values(spec, run, variants[run.variant])
+
+
+def _check_variant(spec: SweepSpec, run: RunSpec) -> _Variant:
+    """The checks of a variant, made with its first run ``run``; returns what its other runs are checked with."""
+    from .scenario import load_scenario
     from .system import build_system
 
-    interfaces: dict[str | None, dict[str, Any]] = {}
-    bases: dict[str | None, Any] = {}
-    for run in runs:
-        if run.variant not in interfaces:
+    try:
+        scenario = load_scenario(run.scenario, run.variant)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{_run_where(run)}: {exc}", file=spec.file) from exc
+    _check_names_and_types(spec, scenario)
+    try:
+        sc = _load_run(run)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            system = build_system(sc)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{_run_where(run)} with the sweep's values: {exc}", file=spec.file) from exc
+    if run.metrics is not None:
+        names = [m.name for m, _ in system.metrics]
+        for m in run.metrics:
+            if m not in names:
+                raise _fail(f"[sweep]: metric '{m}' is not a metric of the scenario", spec.file, m, suggest(m, names))
+    multiples = tuple((n, inst.step_multiple) for n, inst in system.instances.items()
+                      if inst.step_multiple > 1 and not inst.interface.can_handle_variable_step)
+    return _Variant({n: inst.interface for n, inst in system.instances.items()}, scenario.simulation,
+                    len(system.recorded), multiples)
+
+
+def _check_names_and_types(spec: SweepSpec, scenario: Any) -> None:
+    """Every ``component.variable`` target of the sweep resolved against ``scenario`` (a variant's) and its FMUs,
+    and every value of a list parameter checked against its variables' types (:func:`_check_values_fit`).
+
+    A name that does not resolve is named by its entry in the sweep file (``parameters[0].name``,
+    ``parameters[1].targets[2]``, ``sweep.run_seed_to[0]``), with the nearest valid names: it was
+    reported as a ``--set`` no one had given.
+    """
+    from .interface import load_interface
+    from .names import resolve_names, split_name
+
+    loaded: dict[str, Any] = {}
+
+    def refs_of(target: str, where: str) -> list[Any] | None:
+        try:
+            comp, _ = split_name(target, scenario.components, spec.file, where)
+        except ScenarioError as exc:
+            names = ", ".join(scenario.components) or "none"
+            raise ScenarioError(f"{exc.detail} (the scenario's components: {names})", file=spec.file,
+                                component=exc.component, variable=exc.variable,
+                                suggestions=exc.suggestions) from exc
+        if comp not in loaded:
             try:
-                sc = _load_run(run)
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    system = build_system(sc)
-            except ScenarioError as exc:
-                raise ScenarioError(f"{_run_where(run)} with the sweep's values: {exc}", file=spec.file) from exc
-            if run.metrics is not None:
-                names = [m.name for m, _ in system.metrics]
-                for m in run.metrics:
-                    if m not in names:
-                        raise _fail(f"[sweep]: metric '{m}' is not a metric of the scenario", spec.file, m,
-                                    suggest(m, names))
-            interfaces[run.variant] = {n: inst.interface for n, inst in system.instances.items()}
-            bases[run.variant] = _base_simulation(run)
-        _check_run_values(spec, run, interfaces[run.variant], bases[run.variant])
+                loaded[comp] = load_interface(scenario.components[comp].fmu)
+            except ScenarioError:
+                return None  # an FMU that cannot be read: building the first run says so, naming the component
+        return resolve_names(target, {comp: loaded[comp]}, file=spec.file, where=where)
+
+    for i, p in enumerate(spec.parameters):
+        for j, target in enumerate(p.targets or (p.name,)):
+            if not target.startswith("simulation."):
+                refs = refs_of(target, f"parameters[{i}].targets[{j}]" if p.targets else f"parameters[{i}].name")
+                if refs is not None:
+                    _check_values_fit(spec, i, p, target, refs, loaded[refs[0].component])
+    for j, target in enumerate(spec.run_seed_to):
+        if target != "simulation.seed":
+            refs_of(target, f"sweep.run_seed_to[{j}]")
 
 
-def _base_simulation(run: RunSpec) -> Any:
-    """The experiment of the run's variant before any sweep override (start, stop and step of its file)."""
-    from .scenario import load_scenario
+def _check_values_fit(spec: SweepSpec, i: int, p: ParameterSpec, target: str, refs: Sequence[Any], itf: Any) -> None:
+    """The values parameter ``i`` gives ``target``, its variables ``refs`` (of the FMU ``itf``), are of their types.
 
-    return load_scenario(run.scenario, run.variant).simulation
+    A list's values one by one, by index (Real: numbers, not booleans; Integer and Enumeration:
+    integers within the FMI type's range; Boolean: booleans; String: strings; a list value, one
+    element per variable of a vector target); a grid, a random parameter or a parameter with
+    ``nominal`` gives real numbers, which only Real variables take.
+    """
+    from .checks import check_integer_value
+
+    for ref in refs:
+        v = ref.variable
+        if v.kind not in _EXPECTED:
+            raise ScenarioError(f"parameters[{i}].name '{p.name}': variables of type {v.type} cannot be given start "
+                                "values", file=spec.file, component=ref.component, variable=v.name)
+        if (p.kind != "list" or p.nominal) and v.kind != "real":
+            how = "kind 'list' with 'nominal'" if p.kind == "list" else f"kind '{p.kind}'"
+            raise ScenarioError(f"parameters[{i}] '{p.name}' ({how}) gives real numbers, and the {v.type} variable "
+                                f"takes {_EXPECTED[v.kind]}" + (": give its values as a list" if p.kind != "list"
+                                                                else ""), file=spec.file, component=ref.component,
+                                variable=v.name)
+    if p.kind != "list" or p.nominal:
+        return
+    for k, value in enumerate(p.values):
+        where = f"parameters[{i}].values[{k}]"
+        if isinstance(value, list) and len(value) != len(refs):
+            raise ScenarioError(f"{where} = {_toml_text(value)} has {len(value)} elements, '{target}' names "
+                                f"{len(refs)} variable{'s' if len(refs) > 1 else ''}", file=spec.file,
+                                component=refs[0].component, variable=refs[0].variable.name)
+        for ref, elem in zip(refs, value if isinstance(value, list) else [value] * len(refs), strict=True):
+            v = ref.variable
+            if not _fits(v.kind, elem):
+                raise ScenarioError(f"{where} = {_toml_text(elem)} is {_what(elem)}; the {v.type} variable takes "
+                                    f"{_EXPECTED[v.kind]}", file=spec.file, component=ref.component, variable=v.name)
+            if v.kind == "integer":
+                check_integer_value(v, elem, file=spec.file, component=ref.component, fmi_version=itf.fmi_version,
+                                    what=f"{where} =")
 
 
 def _run_where(run: RunSpec) -> str:
@@ -673,36 +835,60 @@ def _run_where(run: RunSpec) -> str:
     return f"run {run.index} (" + (f"variant '{run.variant}'" if run.variant else "the base scenario") + ")"
 
 
-def _check_run_values(spec: SweepSpec, run: RunSpec, interfaces: Mapping[str, Any], base: Any = None) -> None:
+def _check_run_grid(spec: SweepSpec, run: RunSpec, variant: _Variant, memory: int | None) -> None:
+    """Refuse a run whose experiment is not one ``run`` would start: its ``simulation.*`` values with the
+    variant's (start, stop, step) must make a valid time grid (:func:`~orchestration.scenario.step_count`), of a
+    number of base steps each component's step multiple divides (for an FMU that cannot change its communication
+    step), whose recorder fits in the ``memory`` available (:func:`~orchestration.checks.check_memory`, which each
+    run applies; a sampled step or stop anywhere in the design is refused up front). Each distinct experiment is
+    checked once."""
+    from .checks import check_memory
+    from .scenario import normalize_algorithm, step_count
+
+    base = variant.base
+    sim = {"start": base.start, "stop": base.stop, "step": base.step, **_run_simulation(run)}
+    key = tuple(sim.items())
+    if key in variant.grids:
+        return
+    try:
+        if not all(_is_number(sim[k]) for k in ("start", "stop", "step")):
+            bad = next(k for k in ("start", "stop", "step") if not _is_number(sim[k]))
+            raise ScenarioError(f"simulation.{bad} must be a finite number (s), got {sim[bad]!r}",
+                                variable=f"simulation.{bad}")
+        n_steps = step_count(sim["start"], sim["stop"], sim["step"], spec.file)
+        if "algorithm" in sim:
+            normalize_algorithm(sim["algorithm"], spec.file)
+        for comp, multiple in variant.multiples:
+            if n_steps % multiple:
+                raise ScenarioError(
+                    f"the run has {n_steps} base steps, not a multiple of step_multiple = {multiple}, and the FMU "
+                    "cannot change its communication step (canHandleVariableCommunicationStepSize=false); choose a "
+                    f"stop time that is a multiple of {multiple * sim['step']:g} s", component=comp,
+                    variable="step_multiple")
+        check_memory(n_steps, variant.recorded, file=spec.file, available=memory)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{_run_where(run)} with {', '.join(f'simulation.{k} = {v!r}' for k, v in sim.items())}"
+                            f": {exc.detail}", file=spec.file, component=exc.component, variable=exc.variable) from exc
+    variant.grids.add(key)
+
+
+def _check_run_values(spec: SweepSpec, run: RunSpec, variant: _Variant) -> None:
     """Refuse a run whose start values lie outside their FMU's declared bounds or FMI integer range.
 
-    ``interfaces`` are the components' interfaces of the run's variant (resolved once per
-    variant by :func:`check_runs`); the declared bounds are read once per FMU file. ``base`` is the
-    variant's experiment (its :class:`~orchestration.scenario.SimulationSpec`): the run's
-    ``simulation.*`` values with it must make a valid time grid (a sampled step or stop anywhere in
-    the design is refused up front).
+    ``variant`` holds the components' interfaces of the run's variant (resolved once per variant
+    by :func:`check_runs`); the declared bounds are read once per FMU file, each target's names
+    resolved once per variant.
     """
     from .checks import check_start_value, declared_bounds
     from .names import resolve_names
-    from .scenario import normalize_algorithm, step_count
 
-    if base is not None and any(k.startswith("simulation.") for k in run.assignments):
-        sim = {"start": base.start, "stop": base.stop, "step": base.step, **_run_simulation(run)}
-        try:
-            if not all(_is_number(sim[k]) for k in ("start", "stop", "step")):
-                bad = next(k for k in ("start", "stop", "step") if not _is_number(sim[k]))
-                raise ScenarioError(f"simulation.{bad} must be a finite number (s), got {sim[bad]!r}",
-                                    variable=f"simulation.{bad}")
-            step_count(sim["start"], sim["stop"], sim["step"], spec.file)
-            if "algorithm" in sim:
-                normalize_algorithm(sim["algorithm"], spec.file)
-        except ScenarioError as exc:
-            raise ScenarioError(f"{_run_where(run)} with {', '.join(f'simulation.{k} = {v!r}' for k, v in sim.items())}"
-                                f": {exc.detail}", file=spec.file, variable=exc.variable) from exc
+    interfaces = variant.interfaces
     targets = {k: v for k, v in run.assignments.items() if not k.startswith("simulation.")}
     targets.update({t: run.seed for t in run.run_seed_to if t != "simulation.seed"})
     for target, value in targets.items():
-        refs = resolve_names(target, interfaces, file=spec.file, where="parameters")
+        refs = variant.refs.get(target)
+        if refs is None:
+            refs = variant.refs[target] = resolve_names(target, interfaces, file=spec.file, where="parameters")
         values = value if isinstance(value, list) else [value] * len(refs)
         for ref, val in zip(refs, values, strict=False):  # a length mismatch was refused with the first run
             itf = interfaces[ref.component]
@@ -715,25 +901,78 @@ def _check_run_values(spec: SweepSpec, run: RunSpec, interfaces: Mapping[str, An
 
 
 def _read_journal(path: Path) -> dict[str, dict[str, Any]]:
+    """The journal's rows by run id; a line cut by a crash, or one that is no row (no table with a ``run_id``),
+    is left out: that run is simply done again."""
     rows: dict[str, dict[str, Any]] = {}
     if path.is_file():
-        for line in path.read_text(encoding="utf-8").splitlines():
+        for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
             if line.strip():
                 try:
                     row = json.loads(line)
                 except json.JSONDecodeError:
-                    continue  # a line cut by a crash: that run is simply done again
-                rows[row["run_id"]] = row
+                    continue
+                if isinstance(row, dict) and isinstance(row.get("run_id"), str):
+                    rows[row["run_id"]] = row
     return rows
 
 
-def write_tables(rows: Sequence[Mapping[str, Any]], out_dir: Path) -> Any:
-    """Write results.parquet and results.csv (one row per run, sorted by index); returns the DataFrame."""
+def _family(value: Any) -> str | None:
+    """The kind of a table cell's value: ``number``, ``bool``, ``str``, ``list``, ...; None for a missing one."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return None
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int | float | np.integer | np.floating):
+        return "number"
+    if isinstance(value, list | tuple):
+        families = {_family(v) for v in value} - {None}
+        return "list" if families <= {"number"} or families in ({"bool"}, {"str"}) else "mixed list"
+    return type(value).__name__
+
+
+def _cell_text(value: Any) -> Any:
+    """A cell of a column of mixed kinds as text: a string as it is, anything else as JSON (``true``, ``1.5``,
+    ``[1, "x"]``); a missing value stays missing."""
+    if _family(value) is None:
+        return None
+    return value if isinstance(value, str) else json.dumps(value, default=str)
+
+
+def _table(rows: Sequence[Mapping[str, Any]]) -> Any:
+    """The runs' rows as a DataFrame sorted by index, every column of one kind: a column whose values are of
+    several kinds (1.0, "x" and true from an old journal; a list next to a number) is written as text, which
+    the Parquet writer takes (it refused the whole table: ``ArrowInvalid``)."""
     import pandas as pd
 
-    frame = pd.DataFrame(list(rows)).sort_values("index").reset_index(drop=True)
-    frame.to_parquet(out_dir / "results.parquet", index=False)
+    frame = pd.DataFrame(list(rows))
+    if "index" in frame:
+        frame = frame.sort_values("index", kind="stable")
+    frame = frame.reset_index(drop=True)
+    for col in frame.columns:
+        if frame[col].dtype == object:
+            families = {_family(v) for v in frame[col]} - {None}
+            if len(families) > 1 or "mixed list" in families:
+                frame[col] = frame[col].map(_cell_text)
+    return frame
+
+
+def write_tables(rows: Sequence[Mapping[str, Any]], out_dir: Path) -> Any:
+    """Write results.parquet and results.csv (one row per run, sorted by index); returns the DataFrame.
+
+    Whatever the rows hold, both tables are written: a column of mixed kinds is text (:func:`_table`),
+    and should the Parquet writer still refuse a column, every column of Python objects is.
+    """
+    import pyarrow as pa
+
+    frame = _table(rows)
     frame.to_csv(out_dir / "results.csv", index=False)
+    try:
+        frame.to_parquet(out_dir / "results.parquet", index=False)
+    except (pa.ArrowException, ValueError, TypeError):
+        for col in frame.columns:
+            if frame[col].dtype == object:
+                frame[col] = frame[col].map(_cell_text)
+        frame.to_parquet(out_dir / "results.parquet", index=False)
     return frame
 
 
@@ -834,7 +1073,8 @@ def _run_sweep(spec: SweepSpec, out_dir: str | Path, stop: _Interrupts, *, sched
                              file=spec.file)
             finally:
                 shutil.rmtree(tmp_root, ignore_errors=True)
-        rows = [keep[r.run_id] for r in runs if r.run_id in keep]
+        # each row's identity and values are its run's (the journal's may be a resumed design's older index)
+        rows = [{**keep[r.run_id], **_row_head(r)} for r in runs if r.run_id in keep]
         frame = write_tables(rows, out) if rows else None
     if stop.requested:
         raise SweepInterrupted(len(rows), len(runs), out)

@@ -127,3 +127,14 @@ def test_compare_with_an_empty_variants_option_is_refused(tmp_path: Path, fmus) 
     line = one_line(["compare", str(s), "--variants", "", "--out", str(tmp_path / "c")], tmp_path)
     assert "variable '--variants'" in line and "has an empty name" in line
     assert not (tmp_path / "c").exists()
+
+
+def test_a_sweep_file_or_its_scenario_that_is_a_pipe_or_a_folder_is_named_so(tmp_path: Path) -> None:
+    """Both were "... file not found"."""
+    os.mkfifo(tmp_path / "fifo.toml")
+    line = one_line(["sweep", str(tmp_path / "fifo.toml"), "--out", str(tmp_path / "o")], tmp_path)
+    assert "is not a regular file (a pipe, a device, standard input)" in line, line
+    sweep = write(tmp_path, '[sweep]\nscenario = "/tmp"\n[[parameters]]\nname = "a.x"\nkind = "list"\n'
+                            'values = [1.0]\n', "sw.toml")
+    line = one_line(["sweep", str(sweep), "--out", str(tmp_path / "o")], tmp_path)
+    assert "variable 'scenario'" in line and "/tmp is a folder, not a scenario file" in line, line
