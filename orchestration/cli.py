@@ -529,7 +529,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser(words[0] if words else None).parse_args(words)
     signals.install()  # SIGTERM (batch schedulers, timeout) is handled like SIGINT by every command
     try:
-        return int(args.handler(args))
+        with realtime.warnings_as_lines():  # every command's warnings one line each, loading included
+            return int(args.handler(args))
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INVALID

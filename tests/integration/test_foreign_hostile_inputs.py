@@ -304,3 +304,21 @@ def test_a_connection_without_its_connectors_is_refused_naming_it(tmp_path, fmus
     assert done.returncode == 2 and "ScenarioWarning" not in done.stderr, done.stderr
     (line,) = error_lines(done.stderr)
     assert line.startswith(f"error: {ssd}: the system, ") and said in line, line
+
+
+def test_a_warning_while_importing_an_ssd_is_one_warning_line(tmp_path: Path, s1_file: Path) -> None:
+    """A connector unit that differs from its FMU variable's printed Python's raw warning (``.../ssp_import.py:720:
+    ScenarioWarning: ...`` and the source line): importing ran before the command's warnings were one line each."""
+    assert cli.main(["export-ssp", str(s1_file), "--out", str(tmp_path / "s1.ssp")]) == 0
+    with zipfile.ZipFile(tmp_path / "s1.ssp") as z:
+        z.extractall(tmp_path / "s1")
+    ssd = tmp_path / "s1" / "SystemStructure.ssd"
+    text = ssd.read_text()
+    at = text.index('unit="m"', text.index('<ssd:Connector name="z" kind="output"'))
+    ssd.write_text(text[:at] + 'unit="ft"' + text[at + len('unit="m"'):])
+    done = run_cli(["validate", str(ssd)])
+    assert done.returncode == 0, done.stderr
+    said = [line for line in done.stderr.splitlines() if "connector 'z' is in ft" in line]
+    assert said == [f"warning: {ssd}: component 'plant': connector 'z' is in ft but the FMU variable is in m "
+                    "(no conversion is made)"], done.stderr
+    assert "ScenarioWarning" not in done.stderr and "ssp_import.py" not in done.stderr
