@@ -179,8 +179,12 @@ def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, ro
               f"({system.algorithm}, h={system.h:g} s) in {result.wall_time:.3g} s -> {out}")
         _warn_logged_errors(result)
         written = result.status != "write_error"  # (the folder removed, the disk full: no report into it)
-        unwritten = _report_written(result, Path(out) / "report.html") if written and not args.no_plots else None
-        problem = _figures_written(result, figures) or unwritten
+        try:
+            unwritten = _report_written(result, Path(out) / "report.html") if written and not args.no_plots else None
+            problem = _figures_written(result, figures) or unwritten
+        except KeyboardInterrupt:  # SIGINT, SIGTERM while the report or the figures are written
+            print(f"error: {_outputs_interrupted(result, figures, Path(out))}", file=sys.stderr)
+            return signals.exit_status()
     for k, v in result.metrics.items():
         print(f"  {k} = {v:.6g}")
     if result.fault is not None:
@@ -264,6 +268,46 @@ def _figures_written(result: Any, figures: Any) -> str | None:
     if result.out_dir is not None:
         write_json(Path(result.out_dir) / "manifest.json", manifest)
     return problem
+
+
+_PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
+"""The last 12 bytes of every complete PNG file (its IEND chunk)."""
+
+
+def _outputs_interrupted(result: Any, figures: Any, out: Path) -> str:
+    """An interrupt after the run, while its report and figures were written: the plotting process ended, the
+    figures it had not finished and the report (which lists them) removed, the manifest listing only the files
+    there and saying why (``outputs_interrupted``). Returns the one line to print. The run's results (signals,
+    metrics) were complete before: they stay."""
+    from .observers import write_json
+
+    submitted = list(figures.submitted) if figures is not None else []
+    if figures is not None:
+        with contextlib.suppress(Exception):
+            figures.close()
+    drawn = []
+    for path in submitted:
+        try:
+            with open(path, "rb") as f:
+                f.seek(-len(_PNG_END), os.SEEK_END)
+                complete = f.read() == _PNG_END
+        except OSError:
+            complete = False
+        if complete:
+            drawn.append(path.name)
+        else:
+            with contextlib.suppress(OSError):
+                path.unlink()
+    with contextlib.suppress(OSError):
+        (out / "report.html").unlink()
+    gone = {p.name for p in submitted} - set(drawn) | {"report.html"}
+    why = (f"interrupted ({signals.signal_name()}) after the run, while its report and figures were written: "
+           f"{len(drawn)} of {len(submitted)} figures written, no report.html; the run's results are complete")
+    result.manifest["files"] = [f for f in result.manifest.get("files", []) if f not in gone]
+    result.manifest["outputs_interrupted"] = why
+    with contextlib.suppress(OSError):
+        write_json(out / "manifest.json", result.manifest)
+    return f"{why} in {out}"
 
 
 def _isolate(sc: Scenario, names: Sequence[str], timeout: float | None) -> None:
