@@ -44,6 +44,27 @@ def _save(fig: Any, path: Path, **kwargs: Any) -> None:
     fig.savefig(path, pil_kwargs=_PNG, **kwargs)
 
 
+def mathtext_error(text: str) -> str | None:
+    """Why matplotlib cannot draw ``text`` (a figure's title, a y label, a line's label), or None.
+
+    A text with an even number of unescaped ``$`` is mathtext (matplotlib's rule), parsed here as the figure
+    would parse it; a figure was drawn only after the run, which a ``$x^$`` ended with exit status 1.
+    matplotlib is imported only for such a text.
+    """
+    count = text.count("$") - text.count(r"\$")
+    if count <= 0 or count % 2:
+        return None
+    from matplotlib.mathtext import MathTextParser
+
+    try:
+        MathTextParser("path").parse(text)
+    except ValueError as exc:
+        lines = [line for line in str(exc).splitlines() if line.strip()]
+        why = lines[-1].split(": ", 1)[-1] if lines else "not valid mathtext"
+        return why if len(why) <= 120 else why[:100] + " ..."
+    return None
+
+
 def _fixed_layout(fig: Any, rows: int, *, title: bool) -> None:
     """Margins of a column of panels in inches (what ``tight_layout`` finds for tick labels of up to
     7 characters, a y label and a panel title), without its extra draw of every artist (~0.1 s)."""

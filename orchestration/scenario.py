@@ -137,7 +137,7 @@ _CONN_KEYS = ("from", "to", "delay", "factor", "offset")
 _CONN_REQUIRED = ("from", "to")
 _REC_KEYS = ("signals",)
 _METRIC_KEYS = ("name", "kind", "expr", "window", "description")
-_PLOT_KEYS = ("file", "signals", "title", "ylabel", "panels")
+_PLOT_KEYS = ("file", "signals", "title", "ylabel", "panels", "labels")
 _PANEL_KEYS = ("signals", "ylabel", "title", "labels")
 _EVENT_KEYS = ("time", "variable", "value")
 _VARIANT_KEYS = ("description", "simulation", "start_values", "replace")
@@ -605,29 +605,60 @@ def _check_distinct_files(plots: list[PlotSpec], file: str) -> None:
         seen[key] = i
 
 
+MAX_PLOTS, MAX_PANELS = 1000, 40
+"""Figures of a scenario, panels of a figure: 300 panels took 36 s and 490 MB to draw (2000 did not end), after
+the run; a figure of 40 panels is already unreadable."""
+
+
+def _drawable(text: str, where: str, key: str, file: str) -> str:
+    """``text`` (a title, a label), refused here when matplotlib could not draw it (bad mathtext): it was found
+    only after the run, when the figure was drawn."""
+    if "$" in text:
+        from .plots import mathtext_error
+
+        why = mathtext_error(text)
+        if why is not None:
+            raise ScenarioError(f"{where}: {key} {text!r} is not valid mathtext ({why}); write a literal dollar as "
+                                "\\$", file=file, variable=key)
+    return text
+
+
+def _parse_panel(pt: Any, where: str, file: str) -> PanelSpec:
+    pt = _table(pt, where, file)
+    _check_keys(pt, _PANEL_KEYS, where, file)
+    signals = _str_list(pt.get("signals"), f"{where} signals", file)
+    labels = _str_list(pt["labels"], f"{where} labels", file) if "labels" in pt else []
+    if labels and len(labels) != len(signals):
+        raise ScenarioError(f"{where}: 'labels' needs one label per signal ({len(signals)})", file=file,
+                            variable="labels")
+    return PanelSpec(signals, _drawable(_text(pt, "ylabel", where, file), where, "ylabel", file),
+                     _drawable(_text(pt, "title", where, file), where, "title", file),
+                     [_drawable(label, where, "labels", file) for label in labels])
+
+
 def _parse_plot(i: int, t: Any, file: str) -> PlotSpec:
-    t = _table(t, f"[[plots]] #{i}", file)
-    _check_keys(t, _PLOT_KEYS, f"[[plots]] #{i}", file)
+    where = f"[[plots]] #{i}"
+    t = _table(t, where, file)
+    _check_keys(t, _PLOT_KEYS, where, file)
     if not isinstance(t.get("file"), str) or not t["file"].lower().endswith(".png"):
         raise ScenarioError(f"[[plots]] #{i} needs file = \"name.png\"", file=file, variable="file")
     check_file_name(t["file"], what="plot file", file=file)  # written inside the output folder only
-    panels = []
-    for j, pt in enumerate(t.get("panels", []), start=1):
-        where = f"[[plots]] #{i} panel {j}"
-        pt = _table(pt, where, file)
-        _check_keys(pt, _PANEL_KEYS, where, file)
-        signals = _str_list(pt.get("signals"), f"{where} signals", file)
-        labels = _str_list(pt["labels"], f"{where} labels", file) if "labels" in pt else []
-        if labels and len(labels) != len(signals):
-            raise ScenarioError(f"{where}: 'labels' needs one label per signal ({len(signals)})", file=file,
-                                variable="labels")
-        panels.append(PanelSpec(signals, _text(pt, "ylabel", where, file), _text(pt, "title", where, file), labels))
-    if panels and "signals" in t:
-        raise ScenarioError(f"[[plots]] #{i}: give 'signals' or 'panels', not both", file=file, variable="panels")
+    raw_panels = t.get("panels", [])
+    if isinstance(raw_panels, list) and len(raw_panels) > MAX_PANELS:
+        raise ScenarioError(f"{where}: {len(raw_panels)} panels; a figure has at most {MAX_PANELS} (give it several "
+                            "figures)", file=file, variable="panels")
+    panels = [_parse_panel(pt, f"{where} panel {j}", file) for j, pt in enumerate(raw_panels, start=1)]
+    if panels and ("signals" in t or "labels" in t):
+        raise ScenarioError(f"{where}: give 'signals' (and 'labels') or 'panels', not both", file=file,
+                            variable="panels")
+    title, ylabel = (_drawable(_text(t, key, where, file), where, key, file) for key in ("title", "ylabel"))
+    if not panels and "labels" in t:  # one axis with named lines: a figure of one panel, titled as a figure
+        panels = [_parse_panel({k: t[k] for k in ("signals", "labels") if k in t} | {"ylabel": ylabel},
+                               where, file)]
+        ylabel = ""
     signals = [s for p in panels for s in p.signals] if panels else _str_list(t.get("signals"),
-                                                                             f"[[plots]] #{i} signals", file)
-    where = f"[[plots]] #{i}"
-    return PlotSpec(t["file"], signals, _text(t, "title", where, file), _text(t, "ylabel", where, file), panels)
+                                                                             f"{where} signals", file)
+    return PlotSpec(t["file"], signals, title, ylabel, panels)
 
 
 def _parse_event(i: int, t: Any, file: str) -> EventSpec:
@@ -722,6 +753,9 @@ def parse_scenario(data: Mapping[str, Any], path: Path | None = None) -> Scenari
     for n in names:
         if names.count(n) > 1:
             raise ScenarioError(f"metric name '{n}' is used twice", file=file, variable=n)
+    if isinstance(data.get("plots"), list) and len(data["plots"]) > MAX_PLOTS:
+        raise ScenarioError(f"{len(data['plots'])} [[plots]]; a scenario draws at most {MAX_PLOTS} figures",
+                            file=file, variable="plots")
     plots = [_parse_plot(i, t, file) for i, t in enumerate(data.get("plots", []), start=1)]
     _check_distinct_files(plots, file)
     events = [_parse_event(i, t, file) for i, t in enumerate(data.get("events", []), start=1)]

@@ -138,3 +138,43 @@ def test_a_sweep_file_or_its_scenario_that_is_a_pipe_or_a_folder_is_named_so(tmp
                             'values = [1.0]\n', "sw.toml")
     line = one_line(["sweep", str(sweep), "--out", str(tmp_path / "o")], tmp_path)
     assert "variable 'scenario'" in line and "/tmp is a folder, not a scenario file" in line, line
+
+
+PLOT = '[[plots]]\nfile = "p.png"\nsignals = ["a.Int32_output", "a.Float64_continuous_output"]\n'
+
+
+@pytest.mark.parametrize(("extra", "key"), [('title = "$\\\\frac{1}{$"\n', "title"), ('ylabel = "$x^$"\n', "ylabel"),
+                                            ('labels = ["$\\\\undefinedcmd$", "y"]\n', "labels")])
+def test_a_label_matplotlib_cannot_draw_is_refused_before_the_run(tmp_path: Path, fmus, extra: str,
+                                                                    key: str) -> None:
+    """Bad mathtext was found when the figure was drawn, after the run: manifest "ok", then exit status 1."""
+    s = scenario(tmp_path, fmus, PLOT + extra)
+    line = one_line(["run", str(s), "--out", str(tmp_path / "o")], tmp_path)
+    assert f"variable '{key}'" in line and "is not valid mathtext" in line, line
+    assert not (tmp_path / "o" / "signals.csv").exists()
+
+
+def test_one_axis_with_named_lines_and_a_literal_dollar_is_drawn(tmp_path: Path, fmus) -> None:
+    """``labels`` beside ``signals`` (one axis) was refused as an unknown key although the docs describe it; a
+    single dollar is no mathtext (matplotlib's rule) and passes."""
+    s = scenario(tmp_path, fmus, PLOT + 'labels = ["$x_1$", "y"]\nylabel = "cost in $"\ntitle = "one axis"\n')
+    done = run_cli(["run", str(s), "--out", str(tmp_path / "o"), "--no-progress"])
+    assert done.returncode == 0, done.stderr
+    png = tmp_path / "o" / "p.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from orchestration.scenario import load_scenario
+
+    (plot,) = load_scenario(s).plots
+    assert [p.labels for p in plot.panels] == [["$x_1$", "y"]] and plot.panels[0].ylabel == "cost in $"
+    assert plot.title == "one axis" and plot.signals == ["a.Int32_output", "a.Float64_continuous_output"]
+
+
+def test_too_many_panels_or_figures_are_refused(tmp_path: Path, fmus) -> None:
+    """300 panels took 36 s and 490 MB to draw after the run (2000 did not end)."""
+    panels = '[[plots.panels]]\nsignals = ["a.Int32_output"]\n' * 41
+    s = scenario(tmp_path, fmus, '[[plots]]\nfile = "p.png"\n' + panels)
+    line = one_line(["validate", str(s)], tmp_path)
+    assert "variable 'panels'" in line and "41 panels; a figure has at most 40" in line, line
+    figures = "".join(f'[[plots]]\nfile = "p{i}.png"\nsignals = ["a.Int32_output"]\n' for i in range(1001))
+    s = scenario(tmp_path, fmus, figures, name="f.toml")
+    assert "1001 [[plots]]; a scenario draws at most 1000 figures" in one_line(["validate", str(s)], tmp_path)
