@@ -19,7 +19,11 @@ Called before any FMU is loaded, so that a bad input never costs a run or ends i
   runs kept in memory only; :func:`check_disk`: the disk a run streamed into its output folder
   needs (the command line's runs);
 - :func:`check_fmu_archive`: an ``.fmu`` file is a zip archive with a readable
-  ``modelDescription.xml`` (``validate`` on a corrupt FMU);
+  ``modelDescription.xml`` (``validate`` on a corrupt FMU); :func:`model_description_problem`: the element
+  and attribute of a model description fmpy cannot read (a valueReference that is no number, a dependency on a
+  variable that does not exist), in the model description's terms;
+- :func:`archive_problem`: why an FMU cannot run here (no binary for this platform, a binary that is not a
+  shared library for it, what the FMI standard refuses in its model description);
 - :func:`metric_window_warnings`: metrics whose window lies beyond the run (``run S1 --stop 2``):
   not an error; the metric is NaN, as for a run that faults early, with a warning.
 """
@@ -39,6 +43,7 @@ __all__ = [
     "INTEGER_RANGES",
     "archive_problem",
     "available_memory",
+    "binary_problem",
     "check_declared_range",
     "check_disk",
     "check_fmu_archive",
@@ -50,6 +55,7 @@ __all__ = [
     "integer_range",
     "is_positive_number",
     "metric_window_warnings",
+    "model_description_problem",
     "recorder_bytes",
     "unsafe_member",
 ]
@@ -331,20 +337,71 @@ def archive_problem(fmu: str | Path, fmi_version: str, model_identifier: str) ->
     """Why the FMU file cannot be loaded on this machine: an archive member outside the archive (:func:`unsafe_member`)
     or no binary for this platform (:func:`orchestration.interface.missing_binary`); None when neither, or when the
     archive cannot be read here (loading it then says why)."""
-    from .interface import missing_binary
+    from .interface import binary_name, load_interface, missing_binary
 
     try:
         with zipfile.ZipFile(fmu) as z:
             names = z.namelist()
-    except (OSError, zipfile.BadZipFile):
+            if (outside := unsafe_member(names)) is not None:
+                return f"its archive member '{outside}' points outside the archive (fmpy refuses to extract it)"
+            if (missing := missing_binary(names, fmi_version, model_identifier)) is not None:
+                return missing
+            wanted = binary_name(fmi_version, model_identifier)
+            with z.open(wanted) as f:
+                head = f.read(64)
+    except (OSError, zipfile.BadZipFile, EOFError, RuntimeError):
         return None
-    if (outside := unsafe_member(names)) is not None:
-        return f"its archive member '{outside}' points outside the archive (fmpy refuses to extract it)"
-    return missing_binary(names, fmi_version, model_identifier)
+    if (bad := binary_problem(head)) is not None:
+        return f"{wanted} cannot be loaded: {bad}"
+    try:
+        defects = load_interface(fmu, cosimulation=False).defects
+    except ScenarioError:
+        return None  # loading it says why
+    return f"invalid modelDescription.xml: {defects[0]}" if defects else None
+
+
+_ELF_MACHINES = {"x86_64": 62, "aarch64": 183, "x86": 3}
+"""platform.machine() as :data:`orchestration.interface` names it -> ELF ``e_machine``."""
+
+
+def binary_problem(head: bytes, system: str | None = None, machine: str | None = None) -> str | None:
+    """Why a library whose first bytes are ``head`` (64 or more) is not a shared library this (or the given)
+    platform can load, without loading it: not an ELF file (Linux), another word size, byte order or machine,
+    not a shared object; a Mach-O (macOS) or PE (Windows) file is only checked for its signature. None when it
+    may be loaded."""
+    import platform
+
+    from .interface import _ARCH
+
+    os_name = (system or platform.system()).lower()
+    if os_name == "windows":
+        return None if head[:2] == b"MZ" else "not a shared library (no PE/DLL signature)"
+    if os_name == "darwin":
+        magics = (b"\xcf\xfa\xed\xfe", b"\xce\xfa\xed\xfe", b"\xca\xfe\xba\xbe", b"\xbe\xba\xfe\xca")
+        return None if head[:4] in magics else "not a shared library (no Mach-O signature)"
+    if len(head) < 20 or head[:4] != b"\x7fELF":
+        return (f"not a shared library (not an ELF file: {len(head)} bytes" + (" in all)" if len(head) < 64 else
+                                                                               " without the ELF signature)"))
+    arch = _ARCH.get((machine or platform.machine()).lower(), (machine or platform.machine()).lower())
+    bits = 32 if arch == "x86" else 64
+    if head[4] != (1 if bits == 32 else 2):
+        return f"not a shared library for this machine (an ELF file of {32 if head[4] == 1 else 64} bits)"
+    if head[5] != 1:
+        return "not a shared library for this machine (a big-endian ELF file)"
+    e_type, e_machine = int.from_bytes(head[16:18], "little"), int.from_bytes(head[18:20], "little")
+    if e_type != 3:
+        kind = {1: "a relocatable object", 2: "an executable", 4: "a core dump"}.get(e_type, f"ELF type {e_type}")
+        return f"not a shared library ({kind})"
+    wanted = _ELF_MACHINES.get(arch)
+    if wanted is not None and e_machine != wanted:
+        return f"not a shared library for this machine (an ELF file for machine {e_machine}, {arch} is {wanted})"
+    return None
 
 
 def check_fmu_archive(path: str | Path) -> None:
-    """Refuse a file that is not an FMU: not a zip archive, no ``modelDescription.xml``, unreadable XML.
+    """Refuse a file that is not an FMU: not a zip archive, no ``modelDescription.xml``, unreadable XML. ``validate``
+    calls it first; :func:`orchestration.interface.read_model_description` calls it when fmpy cannot read the
+    file, so that ``inspect`` and ``run`` word these the same.
 
     Raises
     ------
@@ -374,7 +431,8 @@ def check_fmu_archive(path: str | Path) -> None:
     try:
         root = ElementTree.fromstring(xml)
     except ElementTree.ParseError as exc:
-        raise ScenarioError(f"corrupt FMU: modelDescription.xml is not valid XML ({exc})", file=str(p)) from exc
+        raise ScenarioError(f"cannot read the model description: modelDescription.xml is not valid XML ({exc})",
+                            file=str(p)) from exc
     if root.tag != "fmiModelDescription":
         raise ScenarioError(f"not an FMU: modelDescription.xml has root <{root.tag}>, expected "
                             "<fmiModelDescription>", file=str(p))
@@ -389,3 +447,135 @@ def metric_window_warnings(metrics: Iterable[Any], start: float, stop: float) ->
             out.append(f"metric '{m.name}': window [{w[0]:g}, {w[1]:g}] s lies outside the run "
                        f"[{start:g}, {stop:g}] s; its value is NaN")
     return out
+
+
+_UINT32 = 2**32 - 1
+_FMI2_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+_FMI2_STRUCTURE = ("Outputs", "Derivatives", "InitialUnknowns", "DiscreteStates")
+_FMI3_STRUCTURE = ("Output", "ContinuousStateDerivative", "ClockedState", "InitialUnknown", "EventIndicator")
+_DEPENDENCY_KINDS = {"dependent", "constant", "fixed", "tunable", "discrete"}
+
+
+def _unsigned(text: str | None) -> int | None:
+    """An unsigned 32-bit integer written in decimal, or None."""
+    if text is None or not text.strip().isdigit() or not text.strip().isascii():
+        return None
+    value = int(text)
+    return value if value <= _UINT32 else None
+
+
+def _numbers(text: str, kind: str) -> bool:
+    """``text`` is one number (or, FMI 3.0 arrays, several separated by spaces) of ``kind`` (``real``,
+    ``integer``, ``boolean``)."""
+    words = text.split()
+    if not words:
+        return False
+    for w in words:
+        try:
+            if kind == "real":
+                float(w)
+            elif kind == "integer":
+                int(w)
+            elif w not in ("true", "false", "1", "0"):
+                return False
+        except ValueError:
+            return False
+    return True
+
+
+def model_description_problem(path: str | Path) -> str | None:
+    """What makes the model description of the FMU file ``path`` unreadable, in its own terms (the element, the
+    attribute, what was expected); None when nothing here explains it (or the archive cannot be read: see
+    :func:`check_fmu_archive`).
+
+    Checked: the root element and its ``fmiVersion``; every variable's ``name`` and ``valueReference`` (an unsigned
+    32-bit integer) and the number attributes (``start``, ``min``, ``max``, ``nominal``) of its type; the
+    ``ModelStructure`` entries: FMI 1.0/2.0 ``<Unknown index dependencies>`` (variables numbered from 1 in
+    ``ModelVariables``), FMI 3.0 ``valueReference`` and ``dependencies`` (value references that exist).
+    """
+    from xml.etree import ElementTree
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            root = ElementTree.fromstring(z.read("modelDescription.xml"))
+    except (OSError, KeyError, zipfile.BadZipFile, EOFError, RuntimeError, ElementTree.ParseError):
+        return None
+    version = root.get("fmiVersion")
+    if version is None:
+        return "<fmiModelDescription> has no fmiVersion attribute (expected 1.0, 2.0 or 3.0)"
+    if not version.strip().startswith(("1.", "2.", "3.")):
+        return f"<fmiModelDescription fmiVersion=\"{version}\">: expected 1.0, 2.0 or 3.0"
+    fmi3 = version.strip().startswith("3.")
+    from .interface import FMI_TYPES
+
+    holder = root.find("ModelVariables")
+    elements = [] if holder is None else list(holder)
+    variables = elements if fmi3 else [e for e in elements if e.tag == "ScalarVariable"]
+    references: set[int] = set()
+    for n, v in enumerate(variables, start=1):
+        name = v.get("name")
+        label = f"variable '{name}'" if name else f"variable {n} of <ModelVariables>"
+        if name is None:
+            return f"<{v.tag}> {n} of <ModelVariables> has no name attribute"
+        ref = _unsigned(v.get("valueReference"))
+        if ref is None:
+            text = v.get("valueReference")
+            return (f"{label} (<{v.tag}>) has no valueReference attribute" if text is None else
+                    f"valueReference=\"{text}\" of {label} (<{v.tag}>) is not an unsigned integer (0 to {_UINT32})")
+        references.add(ref)
+        typed = [v] if fmi3 else [c for c in v if c.tag in _FMI2_TYPES]
+        for t in typed:
+            kind = FMI_TYPES.get(t.tag, ("other", None))[0]
+            for attr in ("start", "min", "max", "nominal"):
+                text = t.get(attr)
+                if text is not None and kind in ("real", "integer", "boolean") and not _numbers(text, kind):
+                    return (f"{attr}=\"{text}\" of {label} (<{t.tag}>) is not "
+                            + {"real": "a number", "integer": "an integer", "boolean": "true or false"}[kind])
+    structure = root.find("ModelStructure")
+    if structure is None:
+        return None
+    if fmi3:
+        for e in structure:
+            if e.tag not in _FMI3_STRUCTURE:
+                continue
+            ref = _unsigned(e.get("valueReference"))
+            if ref is None or ref not in references:
+                text = e.get("valueReference")
+                return (f"<{e.tag}> has no valueReference attribute" if text is None else
+                        f"<{e.tag} valueReference=\"{text}\">: " + ("not an unsigned integer" if ref is None else
+                                                                     "no variable has this valueReference"))
+            for dep in (e.get("dependencies") or "").split():
+                d = _unsigned(dep)
+                if d is None or d not in references:
+                    return (f"<{e.tag} valueReference=\"{ref}\">: dependencies=\"{e.get('dependencies')}\" names "
+                            f"\"{dep}\", " + ("not an unsigned integer" if d is None else
+                                              "and no variable has this valueReference"))
+        return None
+    count = len(variables)
+    for group in structure:
+        if group.tag not in _FMI2_STRUCTURE:
+            continue
+        for e in group:
+            if e.tag != "Unknown":
+                continue
+            text = e.get("index")
+            index = _unsigned(text)
+            if index is None or not 1 <= index <= count:
+                return (f"<{group.tag}>: <Unknown> has no index attribute" if text is None else
+                        f"<{group.tag}>: <Unknown index=\"{text}\">: expected the number of a variable, 1 to {count} "
+                        "(the ScalarVariables of <ModelVariables> are numbered from 1)")
+            deps = (e.get("dependencies") or "").split()
+            for dep in deps:
+                d = _unsigned(dep)
+                if d is None or not 1 <= d <= count:
+                    return (f"<Unknown index=\"{index}\">: dependencies=\"{dep}\" refers to variable {dep}, and the "
+                            f"model description declares {count} (the ScalarVariables of <ModelVariables> are "
+                            "numbered from 1)")
+            kinds = (e.get("dependenciesKind") or "").split()
+            if e.get("dependenciesKind") is not None and len(kinds) != len(deps):
+                return (f"<Unknown index=\"{index}\">: dependenciesKind lists {len(kinds)} kinds for "
+                        f"{len(deps)} dependencies")
+            if (bad := next((k for k in kinds if k not in _DEPENDENCY_KINDS), None)) is not None:
+                return (f"<Unknown index=\"{index}\">: dependenciesKind \"{bad}\" is not one of "
+                        f"{', '.join(sorted(_DEPENDENCY_KINDS))}")
+    return None

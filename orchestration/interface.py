@@ -34,6 +34,7 @@ __all__ = [
     "kept_interface",
     "load_interface",
     "missing_binary",
+    "model_defects",
     "platform_folder",
     "read_model_description",
     "read_units",
@@ -194,6 +195,10 @@ class FMUInterface:
         The FMU has a co-simulation interface (False only from ``load_interface(cosimulation=False)``).
     duplicate_names : tuple of str
         Names the model description declares more than once (the last declaration of each is kept).
+    defects : tuple of str
+        What the model description declares that the FMI standard refuses (:func:`model_defects`): a name declared
+        twice for a variable the master can connect, set or record, an empty name, a valueReference shared where
+        the standard allows no sharing. ``load_interface`` refuses such an FMU unless ``cosimulation=False``.
     """
 
     path: Path | None
@@ -209,6 +214,7 @@ class FMUInterface:
     assumed_outputs: frozenset[str] = frozenset()
     cosimulation: bool = True
     duplicate_names: tuple[str, ...] = ()
+    defects: tuple[str, ...] = ()
 
     def assumes(self, output: str) -> bool:
         """True when the dependencies of ``output`` are assumed rather than declared."""
@@ -249,6 +255,50 @@ def _dependencies(md: Any, variables: dict[str, Variable]) -> tuple[dict[str, fr
     return deps, frozenset(assumed)
 
 
+_UNSEEN = ("local", "internal")
+"""Causalities of variables the master neither connects nor sets: names declared twice among them only are warned
+about (OSP's FMI 1.0 DPController declares three such internals twice), not refused."""
+_BASE_TYPE = {"Enumeration": "Integer"}
+"""FMI 1.0/2.0 type -> the base type whose functions access it (an Enumeration is read with fmi2GetInteger):
+variables of one base type that share a valueReference are aliases."""
+
+
+def model_defects(md: Any) -> list[str]:
+    """What fmpy's model description ``md`` declares that the FMI standard refuses, one sentence each (empty when
+    nothing): an empty variable name; a name declared more than once (unless every declaration is a local
+    variable: only a warning, see :attr:`FMUInterface.duplicate_names`); in FMI 3.0 a valueReference declared by
+    two variables (it must be unique); in FMI 1.0 and 2.0 an alias set (variables of one base type sharing a
+    valueReference) with more than one input or parameter (an alias set holds at most one independent value)."""
+    out: list[str] = []
+    fmi3 = str(md.fmiVersion).startswith("3")
+    by_name: dict[str, list[Any]] = {}
+    by_reference: dict[tuple[str, int], list[Any]] = {}
+    for v in md.modelVariables:
+        if not str(v.name or "").strip():
+            out.append(f"a {v.causality or 'local'} {v.type} variable (valueReference {v.valueReference}) has an "
+                       "empty name: every variable needs a unique, non-empty name")
+        by_name.setdefault(v.name, []).append(v)
+        if fmi3 and getattr(v, "alias", None) is not None:
+            continue  # an <Alias> of a variable (fmpy lists it as a variable of the same valueReference)
+        base = "any" if fmi3 else _BASE_TYPE.get(v.type, v.type)
+        by_reference.setdefault((base, int(v.valueReference)), []).append(v)
+    for name, decls in by_name.items():
+        if len(decls) > 1 and str(name or "").strip() and any(d.causality not in _UNSEEN for d in decls):
+            what = ", ".join(f"{d.causality or 'local'} valueReference {d.valueReference}" for d in decls)
+            out.append(f"the variable name '{name}' is declared more than once ({what}): variable names must be "
+                       "unique")
+    for (base, ref), decls in by_reference.items():
+        names = " and ".join(f"'{d.name}'" for d in decls)
+        if fmi3 and len(decls) > 1:
+            out.append(f"valueReference {ref} is declared by {names}: in FMI 3.0 every variable has a valueReference "
+                       "of its own (an alias is an <Alias> element)")
+        elif not fmi3 and sum(d.causality in ("input", "parameter") for d in decls) > 1:
+            out.append(f"valueReference {ref} of type {base} is shared by {names}: variables of one type that share "
+                       "a valueReference are aliases, and at most one variable of an alias set may be an input or a "
+                       "parameter")
+    return out
+
+
 def interface_from_model_description(md: Any, path: Path | None = None, *, cosimulation: bool = True
                                      ) -> FMUInterface:
     """Build an :class:`FMUInterface` from an ``fmpy.model_description.ModelDescription``.
@@ -259,9 +309,13 @@ def interface_from_model_description(md: Any, path: Path | None = None, *, cosim
     Raises
     ------
     ScenarioError
-        The FMU has no co-simulation interface (and ``cosimulation`` is True).
+        The FMU has no co-simulation interface, or its model description declares what the FMI standard refuses
+        (:func:`model_defects`; both when ``cosimulation`` is True).
     """
     file = str(path) if path is not None else "<fmu>"
+    defects = model_defects(md)
+    if defects and cosimulation:
+        raise ScenarioError(f"invalid modelDescription.xml: {defects[0]}", file=file)
     if md.coSimulation is None and cosimulation:
         kinds = [k for k, i in (("Model Exchange", md.modelExchange),
                                 ("Scheduled Execution", getattr(md, "scheduledExecution", None))) if i is not None]
@@ -288,7 +342,7 @@ def interface_from_model_description(md: Any, path: Path | None = None, *, cosim
         declares_dependencies=not assumed, assumed_outputs=assumed,
         can_handle_variable_step=fmi1_capabilities.can_handle_variable_step(md, path),
         generation_tool=str(md.generationTool or ""), cosimulation=md.coSimulation is not None,
-        duplicate_names=tuple(duplicates))
+        duplicate_names=tuple(duplicates), defects=tuple(defects))
 
 
 _CACHE: dict[tuple[str, int, int, bool], FMUInterface] = {}
@@ -322,8 +376,16 @@ def _read_model_description(p: Path) -> Any:
 
     try:
         return fmu_cache.model_description(p, lambda f: fmpy_read(f, validate=False))
-    except Exception as exc:  # fmpy raises plain Exception for bad archives
-        raise ScenarioError(f"cannot read the model description: {exc}", file=str(p)) from exc
+    except Exception as exc:  # fmpy raises plain Exception for bad archives, IndexError, ValueError, KeyError...
+        # what is wrong in the archive's or the XML's own terms, worded as `validate` words it (never fmpy's
+        # "list index out of range" or "invalid literal for int()")
+        from .checks import check_fmu_archive, model_description_problem
+
+        check_fmu_archive(p)  # raises for a file that is not an FMU
+        problem = model_description_problem(p)
+        why = f"invalid modelDescription.xml: {problem}" if problem else (
+            f"cannot read the model description ({type(exc).__name__}: {exc})")
+        raise ScenarioError(why, file=str(p)) from exc
 
 
 def load_interface(path: str | Path, *, cosimulation: bool = True) -> FMUInterface:

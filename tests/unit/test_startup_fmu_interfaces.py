@@ -139,7 +139,7 @@ def test_changed_code_is_another_copy(tmp_path):
 def test_an_unreadable_fmu_keeps_nothing(cache, tmp_path):
     bad = tmp_path / "bad.fmu"
     bad.write_bytes(b"not a zip")
-    with pytest.raises(interface.ScenarioError, match="cannot read the model description"):
+    with pytest.raises(interface.ScenarioError, match="not an FMU"):
         load_interface(bad)
     fake = interface.FMUInterface(bad, "2.0", "g", "m", "m", {}, {})
     assert checks.declared_bounds(fake) == {}
