@@ -66,7 +66,10 @@ def suggest(name: str, candidates: Iterable[str], n: int = 3) -> list[str]:
     return close
 
 
-_INVISIBLE = {*range(0x20), 0x7F, *range(0x80, 0xA0), *range(0x202A, 0x202F), *range(0x2066, 0x206A)}
+_INVISIBLE = {*range(0x20), 0x7F, *range(0x80, 0xA0), 0xAD, *range(0x200B, 0x2010), 0x2028, 0x2029,
+              *range(0x202A, 0x202F), *range(0x2060, 0x2065), *range(0x2066, 0x206A), 0xFEFF}
+"""Controls, bidirectional overrides, and the characters that show nothing (soft hyphen, zero-width spaces and
+joiners, word joiner, line and paragraph separators, byte-order mark)."""
 _ESCAPES = {c: ascii(chr(c))[1:-1] for c in _INVISIBLE}  # '\\n', '\\x1b', '\\u202e'
 
 
@@ -75,6 +78,19 @@ def printable(text: str) -> str:
     a name or an FMU's message with a newline or a terminal escape sequence in it (from a scenario, an SSP, a
     modelDescription.xml, an FMU's log) can neither split a message's line nor drive the user's terminal."""
     return text.translate(_ESCAPES) if any(ord(c) in _INVISIBLE for c in text) else text
+
+
+def hidden_characters(text: str) -> str | None:
+    """The invisible characters of ``text`` (controls, format characters such as a zero-width space or a
+    byte-order mark, line and paragraph separators: Unicode categories Cc, Cf, Zl, Zp), named
+    (``U+200B ZERO WIDTH SPACE``); None when it has none. A name holding one looks like another name
+    (``a\u200b`` beside ``a``) or splits a printed line."""
+    import unicodedata
+
+    found = dict.fromkeys(c for c in text if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp"))
+    if not found:
+        return None
+    return ", ".join(f"U+{ord(c):04X} {unicodedata.name(c, 'control character')}" for c in found)
 
 
 _LAYOUT = (0x09, 0x0A, 0x0D)  # tab, newline, carriage return: the layout of text written to a terminal

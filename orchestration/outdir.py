@@ -28,7 +28,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path, PurePath
 
-from .errors import NAME_MAX, PATH_MAX, ScenarioError
+from .errors import NAME_MAX, PATH_MAX, ScenarioError, hidden_characters, printable
 
 __all__ = ["LOCK_NAME", "RUN_FILES", "OutputFolder", "OutputFolderError", "check_file_name", "claim"]
 
@@ -56,6 +56,9 @@ def check_file_name(name: str, *, what: str = "file", file: str | None = None) -
             or ".." in PurePath(name.replace("\\", "/")).parts:
         raise ScenarioError(f"{what} name {name!r} must be a relative path inside the output folder "
                             "(no absolute path, no '..', no '~')", file=file, variable=what)
+    if (hidden := hidden_characters(name)) is not None:
+        raise ScenarioError(f"{what} name '{printable(name)}' holds invisible or control characters ({hidden})",
+                            file=file, variable=what)
     if (longest := max((len(part.encode("utf-8", "surrogateescape")) for part in p.parts), default=0)) > NAME_MAX:
         raise ScenarioError(f"{what} name {name[:40]!r}... has a part of {longest} bytes; file systems take at most "
                             f"{NAME_MAX}", file=file, variable=what)

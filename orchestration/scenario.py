@@ -91,7 +91,15 @@ from pathlib import Path, PurePath
 from typing import Any
 
 from .checks import check_times, is_positive_number
-from .errors import ScenarioError, not_a_regular_file, not_an_fmu_file, printable, suggest, unusable_path
+from .errors import (
+    ScenarioError,
+    hidden_characters,
+    not_a_regular_file,
+    not_an_fmu_file,
+    printable,
+    suggest,
+    unusable_path,
+)
 from .names import split_name, split_text
 from .outdir import check_file_name
 
@@ -568,6 +576,9 @@ def _parse_metric(i: int, t: Any, file: str) -> MetricSpec:
     for key in ("name", "kind", "expr"):
         if key not in t or not isinstance(t[key], str) or not t[key]:
             raise ScenarioError(f"[[metrics]] #{i} needs a string '{key}'", file=file, variable=key)
+    if (hidden := hidden_characters(t["name"])) is not None:
+        raise ScenarioError(f"[[metrics]] #{i}: the name '{printable(t['name'])}' holds invisible or control "
+                            f"characters ({hidden})", file=file, variable="name")
     kind = t["kind"].lower()
     if kind not in METRIC_KINDS:
         raise ScenarioError(f"unknown metric kind '{t['kind']}' (expected one of {', '.join(METRIC_KINDS)})",
@@ -643,6 +654,9 @@ def _parse_plot(i: int, t: Any, file: str) -> PlotSpec:
     if not isinstance(t.get("file"), str) or not t["file"].lower().endswith(".png"):
         raise ScenarioError(f"[[plots]] #{i} needs file = \"name.png\"", file=file, variable="file")
     check_file_name(t["file"], what="plot file", file=file)  # written inside the output folder only
+    if not PurePath(t["file"]).name[:-4].strip(" ."):
+        raise ScenarioError(f"{where}: file name {t['file']!r} has no name before its suffix", file=file,
+                            variable="file")
     raw_panels = t.get("panels", [])
     if isinstance(raw_panels, list) and len(raw_panels) > MAX_PANELS:
         raise ScenarioError(f"{where}: {len(raw_panels)} panels; a figure has at most {MAX_PANELS} (give it several "
@@ -678,9 +692,9 @@ def _check_component_name(name: str, file: str) -> None:
     if not name.strip() or name != name.strip():
         raise ScenarioError("a component name must not be empty or start or end with a space", file=file,
                             component=repr(name))
-    if printable(name) != name:
-        raise ScenarioError("a component name must not hold control characters (it is printed in results' headers "
-                            "and in messages)", file=file, component=name)
+    if (hidden := hidden_characters(name)) is not None:
+        raise ScenarioError(f"a component name must not hold invisible or control characters ({hidden}): it is "
+                            "printed in results' headers and in messages", file=file, component=printable(name))
     if '"' in name and "'" in name:
         raise ScenarioError("a component name cannot hold both quote characters (it could not be quoted in "
                             "'component.variable' names)", file=file, component=name)

@@ -178,3 +178,24 @@ def test_too_many_panels_or_figures_are_refused(tmp_path: Path, fmus) -> None:
     figures = "".join(f'[[plots]]\nfile = "p{i}.png"\nsignals = ["a.Int32_output"]\n' for i in range(1001))
     s = scenario(tmp_path, fmus, figures, name="f.toml")
     assert "1001 [[plots]]; a scenario draws at most 1000 figures" in one_line(["validate", str(s)], tmp_path)
+
+
+@pytest.mark.parametrize(("body", "words"), [
+    ('[components."a\\u200b"]\nfmu = "FMU"\n', "component 'a\\u200b'"),  # looks like 'a' in every message
+    ('[[metrics]]\nname = "a\\nb"\nkind = "final"\nexpr = "a.Int32_output"\n', "[[metrics]] #1: the name 'a\\nb'"),
+    ('[[plots]]\nfile = "a\\u001b[31m.png"\nsignals = ["a.Int32_output"]\n', "plot file name 'a\\x1b[31m.png'"),
+    ('[[plots]]\nfile = "b\\ufeff.png"\nsignals = ["a.Int32_output"]\n', "U+FEFF ZERO WIDTH NO-BREAK SPACE"),
+])
+def test_invisible_characters_in_names_are_refused(tmp_path: Path, fmus, body: str, words: str) -> None:
+    """A zero-width space made a second component look like 'a'; a newline in a metric's name split the printed
+    line; a terminal escape in a plot's file name made a file named so."""
+    s = scenario(tmp_path, fmus, body.replace("FMU", str(fmus[("Feedthrough", "2")])))
+    line = one_line(["run", str(s), "--out", str(tmp_path / "o")], tmp_path)
+    assert "invisible or control characters" in line and words in line, line
+    assert "\x1b" not in line and not (tmp_path / "o" / "signals.csv").exists()
+
+
+def test_a_plot_file_with_no_name_before_its_suffix_is_refused(tmp_path: Path, fmus) -> None:
+    """``file = ".png"`` wrote ``.png.png``."""
+    s = scenario(tmp_path, fmus, '[[plots]]\nfile = ".png"\nsignals = ["a.Int32_output"]\n')
+    assert "has no name before its suffix" in one_line(["validate", str(s)], tmp_path)
