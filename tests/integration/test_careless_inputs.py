@@ -64,7 +64,8 @@ def test_a_run_with_its_standard_output_closed_writes_its_results(tmp_path, fmus
 
 @pytest.mark.parametrize(("table", "said"), [
     # a component named with a newline: the message split over two lines, and the results' header with it
-    ('[components."a\\nb"]\nfmu = "{fmu}"\n', "component 'a\\nb': a component name must not hold invisible or control characters (U+000A control character)"),
+    ('[components."a\\nb"]\nfmu = "{fmu}"\n',
+     "component 'a\\nb': a component name must not hold invisible or control characters (U+000A control character)"),
     # a terminal escape (clear the screen) in a variable name: echoed raw, it drove the user's terminal
     ('[components.d]\nfmu = "{fmu}"\nstart_values = {{ "k\\u001b[2J" = 1.0 }}\n',
      "component 'd', variable 'k\\x1b[2J': start_values: component 'd' (Dahlquist) has no variable 'k\\x1b[2J'"),
