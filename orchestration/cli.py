@@ -32,7 +32,7 @@ import contextlib
 import os
 import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -427,6 +427,8 @@ def _validate(path: Path, variant: str | None, strict: bool = False, **overrides
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ScenarioWarning)
         system = build_system(sc, emit_warnings=False)
+    if variant is None and sc.variants:
+        _validate_variants(path, list(sc.variants), overrides)
     for w in system.warnings:
         print(f"warning: {printable(w)}")
     print(f"{sc.file}: OK: {len(system.instances)} components, {len(system.connections)} scalar connections, "
@@ -434,7 +436,23 @@ def _validate(path: Path, variant: str | None, strict: bool = False, **overrides
     print(f"  algorithm {system.algorithm}; Gauss-Seidel order: {' -> '.join(system.order)}")
     if system.delayed:
         print("  connections delayed by one step under Gauss-Seidel: " + ", ".join(str(c) for c in system.delayed))
+    if variant is None and sc.variants:
+        print(f"  variants checked: {', '.join(sc.variants)}")
     return EXIT_OK
+
+
+def _validate_variants(path: Path, variants: Sequence[str], overrides: Mapping[str, Any]) -> None:
+    """Every variant of the scenario through the checks of a run (``validate`` without ``--variant``: a variant
+    that does not load was found only by ``run --variant`` or ``compare``); the first failure is the error."""
+    for v in variants:
+        try:
+            sc = load_any(path, v, **overrides)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ScenarioWarning)
+                build_system(sc, emit_warnings=False)
+        except ScenarioError as exc:
+            raise ScenarioError(f"variant '{v}': {exc.detail}", file=exc.file or str(path), component=exc.component,
+                                variable=exc.variable, suggestions=exc.suggestions) from exc
 
 
 # --------------------------------------------------------------------------- export-ssp

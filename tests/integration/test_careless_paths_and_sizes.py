@@ -199,3 +199,27 @@ def test_a_plot_file_with_no_name_before_its_suffix_is_refused(tmp_path: Path, f
     """``file = ".png"`` wrote ``.png.png``."""
     s = scenario(tmp_path, fmus, '[[plots]]\nfile = ".png"\nsignals = ["a.Int32_output"]\n')
     assert "has no name before its suffix" in one_line(["validate", str(s)], tmp_path)
+
+
+@pytest.mark.parametrize(("variant", "words"), [
+    ('simulation = { stop = "x" }', "variant 'v': simulation.stop must be a number"),
+    ('start_values = { zz = { k = 1 } }', "variant 'v': [variants.v].start_values: unknown component 'zz'"),
+    ('start_values = { a = 1 }', "variant 'v': [variants.v].start_values.a must be a table"),
+    ('start_values = { a = { Float64_fixed_paramter = 2.0 } }', "variant 'v'"),
+])
+def test_validate_checks_every_variant(tmp_path: Path, fmus, variant: str, words: str) -> None:
+    """``validate`` without ``--variant`` checked the base scenario only: a variant that does not load passed, and
+    failed at ``run --variant`` or ``compare``. Nothing is reported OK before the error."""
+    s = scenario(tmp_path, fmus, f"[variants.good]\n[variants.v]\n{variant}\n")
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    done = run_cli(["validate", str(s)], tmp)
+    assert done.returncode == 2 and words in done.stderr and "OK" not in done.stdout, (done.stdout, done.stderr)
+    assert len(error_lines(done.stderr)) == 1
+
+
+def test_validate_reports_the_variants_it_checked(tmp_path: Path, fmus) -> None:
+    s = scenario(tmp_path, fmus,
+                 "[variants.good]\n[variants.v]\nstart_values = { a = { Float64_fixed_parameter = 2.0 } }\n")
+    done = run_cli(["validate", str(s)])
+    assert done.returncode == 0 and "variants checked: good, v" in done.stdout, done.stderr
