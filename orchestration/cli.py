@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import sys
 import warnings
@@ -190,10 +191,20 @@ def _run_with(args: argparse.Namespace, formats: Sequence[str], figures: Any, ro
     if result.fault is not None:
         print(f"error: {result.fault}", file=sys.stderr)
         return signals.exit_status() if result.status == "interrupted" else EXIT_FAULT
+    _warn_undefined_metrics(result.metrics)
     if problem is not None:
         print(f"error: {problem}", file=sys.stderr)
         return EXIT_FAULT
     return EXIT_OK
+
+
+def _warn_undefined_metrics(metrics: Mapping[str, float]) -> None:
+    """One warning line per metric of a complete run that is not a finite number (it was written as null without a
+    word: an expression dividing by zero, a window holding no sample, a signal that is not finite)."""
+    for name, value in metrics.items():
+        if not math.isfinite(value):
+            print(f"warning: metric '{printable(name)}' = {value} (written as null): its expression divides by zero "
+                  "or is not finite, or its window holds no sample", file=sys.stderr)
 
 
 def _warn_logged_errors(result: Any) -> None:

@@ -365,8 +365,12 @@ def _table(value: Any, where: str, file: str, component: str | None = None) -> d
 
 def _number(value: Any, where: str, file: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ScenarioError(f"{where} must be a number, got {value!r}", file=file)
-    return float(value)
+        raise ScenarioError(f"{where} must be a number, got {value!r}"[:300], file=file)
+    try:
+        return float(value)
+    except OverflowError as exc:  # an integer of hundreds of digits (an internal error before)
+        raise ScenarioError(f"{where} must be a number a float can hold (|x| < 1.8e308), got an integer of "
+                            f"{len(str(abs(value)))} digits", file=file) from exc
 
 
 def _str_list(value: Any, where: str, file: str) -> list[str]:
@@ -992,9 +996,32 @@ def loads_toml(text: str) -> dict[str, Any]:
     """``tomllib.loads``, with a document nested too deeply for Python's recursive parser (arrays or inline tables
     within each other, thousands deep: ``RecursionError``, an internal error before) as a ``TOMLDecodeError``."""
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except RecursionError:
         raise tomllib.TOMLDecodeError("arrays or inline tables nested too deeply") from None
+    _check_integers(data)
+    return data
+
+
+_TOML_INT = (-(2**63), 2**64 - 1)
+"""The integers a scenario may hold: those of FMI's integer types, Int64 to UInt64 (TOML itself asks for 64-bit
+signed integers; ``tomllib`` reads any size)."""
+
+
+def _check_integers(data: dict[str, Any]) -> None:
+    """Refuse an integer beyond TOML's 64-bit range, which ``tomllib`` reads as a Python int of any size (a
+    400-digit time was ``OverflowError`` where it became a float: an internal error), naming its key."""
+    todo: list[tuple[str, Any]] = [("", data)]
+    while todo:
+        where, value = todo.pop()
+        if isinstance(value, dict):
+            todo.extend((f"{where}.{k}" if where else str(k), v) for k, v in value.items())
+        elif isinstance(value, list):
+            todo.extend((f"{where}[{i}]", v) for i, v in enumerate(value))
+        elif isinstance(value, int) and not isinstance(value, bool) and not _TOML_INT[0] <= value <= _TOML_INT[1]:
+            raise tomllib.TOMLDecodeError(f"the integer of {len(str(abs(value)))} digits at '{where[:200]}' is beyond "
+                                          "the range of 64-bit integers (-2^63 to 2^64-1); write a float (1e30) for a "
+                                          "large number")
 
 
 def _read_toml(p: Path) -> tuple[dict, bytes]:

@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from .checks import archive_problem, check_start_value, declared_bounds, metric_window_warnings
-from .errors import ScenarioError, ScenarioWarning, suggest
+from .errors import ScenarioError, ScenarioWarning, printable, suggest
 from .graph import LoopBreak, break_loops, gauss_seidel_order, loop_warnings
 from .interface import FMUInterface, Variable, load_interface
 from .metrics import ParsedExpression, parse_expression
@@ -230,6 +230,9 @@ def _convert_value(v: Variable, value: Any, file: str, comp: str) -> Any:
     if not checks[v.kind](value):
         raise ScenarioError(f"start value {value!r} does not fit the {v.type} variable", file=file, component=comp,
                             variable=v.name)
+    if v.kind == "string" and "\x00" in value:  # FMI's strings end at their first NUL: the rest was lost silently
+        raise ScenarioError(f"start value '{printable(value)}' of the String variable holds a NUL character (\\u0000), "
+                            "where an FMU's string ends", file=file, component=comp, variable=v.name)
     if v.kind != "real":
         return value
     try:

@@ -223,3 +223,35 @@ def test_validate_reports_the_variants_it_checked(tmp_path: Path, fmus) -> None:
                  "[variants.good]\n[variants.v]\nstart_values = { a = { Float64_fixed_parameter = 2.0 } }\n")
     done = run_cli(["validate", str(s)])
     assert done.returncode == 0 and "variants checked: good, v" in done.stdout, done.stderr
+
+
+@pytest.mark.parametrize(("body", "where"), [
+    ('[[events]]\ntime = 9{}\nvariable = "a.Float64_continuous_input"\nvalue = 1.0\n', "events[0].time"),
+    ('[[metrics]]\nname = "m"\nkind = "final"\nexpr = "a.Int32_output"\nwindow = [0, 9{}]\n', "metrics[0].window[1]"),
+])
+def test_an_integer_of_hundreds_of_digits_is_refused_naming_its_key(tmp_path: Path, fmus, body: str,
+                                                                    where: str) -> None:
+    """tomllib reads integers of any size: a 400-digit event time was ``OverflowError`` (an internal error)."""
+    s = scenario(tmp_path, fmus, body.format("9" * 399))
+    line = one_line(["validate", str(s)], tmp_path)
+    assert f"the integer of 400 digits at '{where}' is beyond the range of 64-bit integers" in line, line
+
+
+def test_a_nul_in_a_string_start_value_is_refused(tmp_path: Path, fmus) -> None:
+    """FMI's strings end at their first NUL: 'a\\u0000b' was given to the FMU as 'a', without a word."""
+    s = scenario(tmp_path, fmus, 'start_values = { String_input = "a\\u0000b" }\n')
+    line = one_line(["run", str(s), "--out", str(tmp_path / "o")], tmp_path)
+    assert "variable 'String_input'" in line and "holds a NUL character" in line and "'a\\x00b'" in line, line
+
+
+def test_a_metric_that_is_not_a_number_is_warned_of(tmp_path: Path, fmus) -> None:
+    """``expr = "x / 0"`` and a window between two samples gave null in metrics.json without a word."""
+    metrics = ('[[metrics]]\nname = "ratio"\nkind = "final"\nexpr = "a.Float64_continuous_output / 0"\n'
+               '[[metrics]]\nname = "between"\nkind = "mean"\nexpr = "a.Int32_output"\nwindow = [0.55, 0.55]\n'
+               '[[metrics]]\nname = "fine"\nkind = "final"\nexpr = "a.Int32_output"\n')
+    s = scenario(tmp_path, fmus, metrics)
+    done = run_cli(["run", str(s), "--out", str(tmp_path / "o"), "--no-plots", "--no-progress"])
+    assert done.returncode == 0, done.stderr
+    warned = [line for line in done.stderr.splitlines() if line.startswith("warning: metric")]
+    assert [w.split("'")[1] for w in warned] == ["ratio", "between"], done.stderr
+    assert all("(written as null)" in w for w in warned)
