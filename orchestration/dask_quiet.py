@@ -32,16 +32,9 @@ LOGGERS = ("distributed", "tornado", "asyncio")
 
 
 def _distributed_version() -> tuple[int, ...] | None:
-    from .dist_version import installed_version
+    from .dist_version import installed_version_tuple
 
-    text = installed_version("distributed")
-    if text is None:
-        return None
-    parts = []
-    for p in text.split(".")[:3]:
-        digits = "".join(ch for ch in p if ch.isdigit())
-        parts.append(int(digits) if digits else 0)
-    return tuple(parts)
+    return installed_version_tuple("distributed")
 
 
 def quiet_needed() -> bool:

@@ -13,7 +13,7 @@ import os
 import re
 import sys
 
-__all__ = ["installed_version"]
+__all__ = ["installed_version", "installed_version_tuple"]
 
 _DIST_NAME = re.compile(r"[-_.]+")
 
@@ -86,3 +86,16 @@ def _importlib_version(pkg: str) -> str | None:
         return metadata.version(pkg)
     except (metadata.PackageNotFoundError, KeyError):  # KeyError: no Version field (importlib_metadata >= 5)
         return None
+
+
+def installed_version_tuple(pkg: str) -> tuple[int, ...] | None:
+    """The first three numeric parts of :func:`installed_version` (``"2026.11.0"`` -> ``(2026, 11, 0)``, a part's
+    digits only: ``"0rc1"`` -> 0), for the version gates of the workarounds; None when not installed."""
+    text = installed_version(pkg)
+    if text is None:
+        return None
+    parts = []
+    for p in text.split(".")[:3]:
+        digits = "".join(ch for ch in p if ch.isdigit())
+        parts.append(int(digits) if digits else 0)
+    return tuple(parts)

@@ -71,16 +71,9 @@ def end_process_group(leader: int) -> None:
 
 
 def _pythonfmu_version() -> tuple[int, ...] | None:
-    from .dist_version import installed_version
+    from .dist_version import installed_version_tuple
 
-    text = installed_version("pythonfmu")
-    if text is None:
-        return None
-    parts = []
-    for p in text.split(".")[:3]:
-        digits = "".join(ch for ch in p if ch.isdigit())
-        parts.append(int(digits) if digits else 0)
-    return tuple(parts)
+    return installed_version_tuple("pythonfmu")
 
 
 def hard_exit_needed() -> bool:

@@ -204,3 +204,16 @@ def write_file(folder: Path, text: str, name: str = "s.toml") -> Path:
     path = folder / name
     path.write_text(text)
     return path
+
+
+def refused_in_one_line(args: list[str], tmp_path: Path) -> str:
+    """The one ``error:`` line of ``uuv-cosim ARGS``, which must exit 2 without a traceback or an internal error
+    and leave its private temporary folder (``tmp_path / "tmp"``) empty."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir(exist_ok=True)
+    done = run_cli(args, tmp)
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr and "internal error" not in done.stderr, done.stderr
+    (line,) = error_lines(done.stderr)
+    assert list(tmp.iterdir()) == []
+    return line

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 from helpers import error_lines, run_cli
+from helpers import refused_in_one_line as one_line
 from helpers import write_file as write
 
 pytestmark = pytest.mark.integration
@@ -23,19 +24,6 @@ def scenario(tmp_path: Path, fmus, body: str = "", name: str = "s.toml") -> Path
     path = tmp_path / name
     path.write_text(f'[simulation]\nstop = 1.0\nstep = 0.1\n[components.a]\nfmu = "{fmu}"\n{body}')
     return path
-
-
-def one_line(args: list[str], tmp_path: Path) -> str:
-    """The one error line of ``uuv-cosim ARGS``, which must exit 2 without a traceback or an internal error, and
-    leave its private temporary folder empty."""
-    tmp = tmp_path / "tmp"
-    tmp.mkdir(exist_ok=True)
-    done = run_cli(args, tmp)
-    assert done.returncode == 2, done.stderr
-    assert "Traceback" not in done.stderr and "internal error" not in done.stderr, done.stderr
-    (line,) = error_lines(done.stderr)
-    assert list(tmp.iterdir()) == []
-    return line
 
 
 @pytest.fixture

@@ -22,7 +22,7 @@ from pathlib import Path, PurePosixPath
 
 import numpy as np
 import pytest
-from helpers import error_lines, read_signals, run_cli
+from helpers import error_lines, read_signals, refused_in_one_line, run_cli
 
 from orchestration import cli
 
@@ -97,16 +97,9 @@ def edit(path: Path, old: str, new: str) -> Path:
 
 
 def refused(args: list[str], tmp_path: Path) -> str:
-    """The one ``error:`` line of ``uuv-cosim ARGS``, which must exit 2 without a traceback or an internal error,
-    and leave nothing in its temporary folder."""
-    tmp = tmp_path / "tmp"
-    tmp.mkdir(exist_ok=True)
-    done = run_cli(args, tmp)
-    assert done.returncode == 2, done.stderr
-    assert "Traceback" not in done.stderr and "internal error" not in done.stderr, done.stderr
-    (line,) = error_lines(done.stderr)
-    assert list(tmp.iterdir()) == []
-    assert str(tmp) not in line  # no temporary path of the archive's extraction
+    """:func:`helpers.refused_in_one_line`, whose line names no temporary path of the archive's extraction."""
+    line = refused_in_one_line(args, tmp_path)
+    assert str(tmp_path / "tmp") not in line
     return line
 
 
