@@ -219,8 +219,9 @@ class System:
 
 # --------------------------------------------------------------------------- start values
 
-def _convert_value(v: Variable, value: Any, file: str, comp: str) -> Any:
-    """``value`` as the kind of ``v`` (a float for a Real, ...), or ScenarioError."""
+def _convert_value(v: Variable, value: Any, file: str, comp: str, what: str = "start value") -> Any:
+    """``value`` as the kind of ``v`` (a float for a Real, ...), or ScenarioError; ``what`` the value is, for the
+    message (an event's value was called a start value)."""
     checks = {"real": lambda x: not isinstance(x, bool) and isinstance(x, int | float),
               "integer": lambda x: not isinstance(x, bool) and isinstance(x, int),
               "boolean": lambda x: isinstance(x, bool), "string": lambda x: isinstance(x, str)}
@@ -228,10 +229,10 @@ def _convert_value(v: Variable, value: Any, file: str, comp: str) -> Any:
         raise ScenarioError(f"variables of type {v.type} cannot be given start values", file=file,
                             component=comp, variable=v.name)
     if not checks[v.kind](value):
-        raise ScenarioError(f"start value {value!r} does not fit the {v.type} variable", file=file, component=comp,
+        raise ScenarioError(f"{what} {value!r} does not fit the {v.type} variable", file=file, component=comp,
                             variable=v.name)
     if v.kind == "string" and "\x00" in value:  # FMI's strings end at their first NUL: the rest was lost silently
-        raise ScenarioError(f"start value '{printable(value)}' of the String variable holds a NUL character (\\u0000), "
+        raise ScenarioError(f"{what} '{printable(value)}' of the String variable holds a NUL character (\\u0000), "
                             "where an FMU's string ends", file=file, component=comp, variable=v.name)
     if v.kind != "real":
         return value
@@ -590,7 +591,7 @@ def _events(scenario: Scenario, interfaces: Mapping[str, FMUInterface], conns: l
             if not sim.start <= ev.time <= sim.stop:
                 raise ScenarioError(f"[[events]]: time {ev.time} is outside [{sim.start}, {sim.stop}]", file=file,
                                     component=r.component, variable=v.name)
-            value = _convert_value(v, ev.value, file, r.component)
+            value = _convert_value(v, ev.value, file, r.component, what=f"[[events]] value at t = {ev.time:g} s:")
             itf = interfaces[r.component]
             # the checks of a start value: the FMI type's range (no wrapped integer) and the declared bounds
             check_start_value(v, value, declared_bounds(itf), fmi_version=itf.fmi_version, file=file,

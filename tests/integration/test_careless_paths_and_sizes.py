@@ -243,3 +243,10 @@ def test_a_metric_that_is_not_a_number_is_warned_of(tmp_path: Path, fmus) -> Non
     warned = [line for line in done.stderr.splitlines() if line.startswith("warning: metric")]
     assert [w.split("'")[1] for w in warned] == ["ratio", "between"], done.stderr
     assert all("(written as null)" in w for w in warned)
+
+
+def test_an_event_value_of_the_wrong_type_is_called_an_event_value(tmp_path: Path, fmus) -> None:
+    """It was reported as "start value 2.5 does not fit the Integer variable"."""
+    s = scenario(tmp_path, fmus, '[[events]]\ntime = 0.5\nvariable = "a.Int32_input"\nvalue = 2.5\n')
+    line = one_line(["run", str(s), "--out", str(tmp_path / "o")], tmp_path)
+    assert "variable 'Int32_input': [[events]] value at t = 0.5 s: 2.5 does not fit the Integer variable" in line
