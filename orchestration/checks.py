@@ -506,12 +506,23 @@ def model_description_problem(path: str | Path) -> str | None:
     if not version.strip().startswith(("1.", "2.", "3.")):
         return f"<fmiModelDescription fmiVersion=\"{version}\">: expected 1.0, 2.0 or 3.0"
     fmi3 = version.strip().startswith("3.")
-    from .interface import FMI_TYPES
-
     holder = root.find("ModelVariables")
     elements = [] if holder is None else list(holder)
     variables = elements if fmi3 else [e for e in elements if e.tag == "ScalarVariable"]
     references: set[int] = set()
+    problem = _variables_problem(variables, fmi3, references)
+    structure = root.find("ModelStructure")
+    if problem is not None or structure is None:
+        return problem
+    return _fmi3_structure_problem(structure, references) if fmi3 else _fmi2_structure_problem(structure,
+                                                                                                len(variables))
+
+
+def _variables_problem(variables: list[Any], fmi3: bool, references: set[int]) -> str | None:
+    """The first defect of the ``<ModelVariables>`` elements (name, valueReference, number attributes); collects
+    the value references into ``references``."""
+    from .interface import FMI_TYPES
+
     for n, v in enumerate(variables, start=1):
         name = v.get("name")
         label = f"variable '{name}'" if name else f"variable {n} of <ModelVariables>"
@@ -531,27 +542,32 @@ def model_description_problem(path: str | Path) -> str | None:
                 if text is not None and kind in ("real", "integer", "boolean") and not _numbers(text, kind):
                     return (f"{attr}=\"{text}\" of {label} (<{t.tag}>) is not "
                             + {"real": "a number", "integer": "an integer", "boolean": "true or false"}[kind])
-    structure = root.find("ModelStructure")
-    if structure is None:
-        return None
-    if fmi3:
-        for e in structure:
-            if e.tag not in _FMI3_STRUCTURE:
-                continue
-            ref = _unsigned(e.get("valueReference"))
-            if ref is None or ref not in references:
-                text = e.get("valueReference")
-                return (f"<{e.tag}> has no valueReference attribute" if text is None else
-                        f"<{e.tag} valueReference=\"{text}\">: " + ("not an unsigned integer" if ref is None else
-                                                                     "no variable has this valueReference"))
-            for dep in (e.get("dependencies") or "").split():
-                d = _unsigned(dep)
-                if d is None or d not in references:
-                    return (f"<{e.tag} valueReference=\"{ref}\">: dependencies=\"{e.get('dependencies')}\" names "
-                            f"\"{dep}\", " + ("not an unsigned integer" if d is None else
-                                              "and no variable has this valueReference"))
-        return None
-    count = len(variables)
+    return None
+
+
+def _fmi3_structure_problem(structure: Any, references: set[int]) -> str | None:
+    """The first FMI 3.0 ``<ModelStructure>`` entry naming a value reference that is no variable's."""
+    for e in structure:
+        if e.tag not in _FMI3_STRUCTURE:
+            continue
+        ref = _unsigned(e.get("valueReference"))
+        if ref is None or ref not in references:
+            text = e.get("valueReference")
+            return (f"<{e.tag}> has no valueReference attribute" if text is None else
+                    f"<{e.tag} valueReference=\"{text}\">: " + ("not an unsigned integer" if ref is None else
+                                                                 "no variable has this valueReference"))
+        for dep in (e.get("dependencies") or "").split():
+            d = _unsigned(dep)
+            if d is None or d not in references:
+                return (f"<{e.tag} valueReference=\"{ref}\">: dependencies=\"{e.get('dependencies')}\" names "
+                        f"\"{dep}\", " + ("not an unsigned integer" if d is None else
+                                          "and no variable has this valueReference"))
+    return None
+
+
+def _fmi2_structure_problem(structure: Any, count: int) -> str | None:
+    """The first FMI 1.0/2.0 ``<Unknown>`` entry whose index, dependencies or dependency kinds are not those of the
+    ``count`` variables (numbered from 1)."""
     for group in structure:
         if group.tag not in _FMI2_STRUCTURE:
             continue
