@@ -321,6 +321,9 @@ class Scenario:
         Command-line / API overrides applied after the variant (for the manifest).
     sha256 : str or None
         SHA-256 of the scenario file.
+    set_by : dict
+        (component, variable key) -> what set that start value after the file (``--set``,
+        ``[variants.v].start_values``), named in its messages.
     """
 
     path: Path | None
@@ -337,6 +340,7 @@ class Scenario:
     variants: dict[str, dict] = field(default_factory=dict)
     overrides: dict[str, Any] = field(default_factory=dict)
     sha256: str | None = None
+    set_by: dict[tuple[str, str], str] = field(default_factory=dict)
 
     @property
     def file(self) -> str:
@@ -794,6 +798,7 @@ def _set_start(sc: Scenario, comp: str, var: str, value: Any, where: str) -> Non
         raise ScenarioError(f"{where}: unknown component '{comp}'", file=sc.file, component=comp,
                             variable=var, suggestions=suggest(comp, sc.components))
     sc.components[comp].start_values[var] = value
+    sc.set_by[(comp, var)] = where
 
 
 def _replace(sc: Scenario, comp: str, spec: Any, base: Path, where: str) -> None:

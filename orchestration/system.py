@@ -265,11 +265,14 @@ def _check_settable(v: Variable, itf: FMUInterface, file: str, comp: str) -> Non
 
 
 def _resolve_start_values(comp: str, values: Mapping[str, Any], interfaces: Mapping[str, FMUInterface],
-                          file: str) -> list[StartValue]:
+                          file: str, set_by: Mapping[tuple[str, str], str] | None = None) -> list[StartValue]:
+    """The component's start values resolved and checked; ``set_by`` names what set a value after the file (``--set``,
+    a variant), for its messages."""
     out: dict[str, StartValue] = {}
     bounds = declared_bounds(interfaces[comp]) if values else {}
     for name, value in values.items():
-        refs = resolve_names(f"{comp}.{name}", interfaces, file=file, where="start_values")
+        where = (set_by or {}).get((comp, name), "start_values")
+        refs = resolve_names(f"{comp}.{name}", interfaces, file=file, where=where)
         if isinstance(value, list):
             if len(value) != len(refs):
                 raise ScenarioError(f"start value for '{name}' has {len(value)} elements, the FMU variable has "
@@ -336,7 +339,8 @@ def _instances(scenario: Scenario, interfaces: Mapping[str, FMUInterface], n_ste
         deps = dict(itf.dependencies)
         if c.direct_feedthrough is False:
             deps = {o: frozenset() for o in deps}
-        instances[n] = Instance(n, itf, c.step_multiple, _resolve_start_values(n, start_values[n], interfaces, file),
+        instances[n] = Instance(n, itf, c.step_multiple, _resolve_start_values(n, start_values[n], interfaces, file,
+                                                                            scenario.set_by),
                                 deps, i)
     return instances
 

@@ -250,3 +250,17 @@ def test_an_event_value_of_the_wrong_type_is_called_an_event_value(tmp_path: Pat
     s = scenario(tmp_path, fmus, '[[events]]\ntime = 0.5\nvariable = "a.Int32_input"\nvalue = 2.5\n')
     line = one_line(["run", str(s), "--out", str(tmp_path / "o")], tmp_path)
     assert "variable 'Int32_input': [[events]] value at t = 0.5 s: 2.5 does not fit the Integer variable" in line
+
+
+@pytest.mark.parametrize(("args", "body", "where"), [
+    (["--set", "a.Float64_fixed_paramter=1"], "", "--set"),
+    (["--variant", "v"], "[variants.v]\nstart_values = { a = { Float64_fixed_paramter = 2.0 } }\n",
+     "[variants.v].start_values"),
+])
+def test_a_misspelt_start_value_names_where_it_was_given(tmp_path: Path, fmus, args: list[str], body: str,
+                                                         where: str) -> None:
+    """A misspelt ``--set`` was reported as ``start_values: ...``, as if the file had it."""
+    s = scenario(tmp_path, fmus, body)
+    line = one_line(["run", str(s), *args, "--out", str(tmp_path / "o")], tmp_path)
+    assert f"variable 'Float64_fixed_paramter': {where}: component 'a' (Feedthrough) has no variable" in line, line
+    assert "did you mean 'Float64_fixed_parameter'" in line
