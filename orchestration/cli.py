@@ -438,8 +438,9 @@ def _validate(path: Path, variant: str | None, strict: bool = False, **overrides
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ScenarioWarning)
         system = build_system(sc, emit_warnings=False)
-    if variant is None and sc.variants:
-        _validate_variants(path, list(sc.variants), overrides)
+    variants = list(sc.variants) if variant is None else []  # without --variant: every variant too
+    if variants:
+        _validate_variants(path, variants, overrides)
     for w in system.warnings:
         print(f"warning: {printable(w)}")
     print(f"{sc.file}: OK: {len(system.instances)} components, {len(system.connections)} scalar connections, "
@@ -447,8 +448,8 @@ def _validate(path: Path, variant: str | None, strict: bool = False, **overrides
     print(f"  algorithm {system.algorithm}; Gauss-Seidel order: {' -> '.join(system.order)}")
     if system.delayed:
         print("  connections delayed by one step under Gauss-Seidel: " + ", ".join(str(c) for c in system.delayed))
-    if variant is None and sc.variants:
-        print(f"  variants checked: {', '.join(sc.variants)}")
+    if variants:
+        print(f"  variants checked: {', '.join(variants)}")
     return EXIT_OK
 
 

@@ -81,13 +81,12 @@ def printable(text: str) -> str:
 
 
 def hidden_characters(text: str) -> str | None:
-    """The invisible characters of ``text`` (controls, format characters such as a zero-width space or a
-    byte-order mark, line and paragraph separators: Unicode categories Cc, Cf, Zl, Zp), named
-    (``U+200B ZERO WIDTH SPACE``); None when it has none. A name holding one looks like another name
-    (``a\u200b`` beside ``a``) or splits a printed line."""
+    """The characters of ``text`` that :func:`printable` escapes (controls, bidirectional overrides, zero-width
+    spaces, a byte-order mark, line and paragraph separators), named (``U+200B ZERO WIDTH SPACE``); None when
+    it has none. A name holding one looks like another name (``a\u200b`` beside ``a``) or splits a printed line."""
     import unicodedata
 
-    found = dict.fromkeys(c for c in text if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp"))
+    found = dict.fromkeys(c for c in text if ord(c) in _INVISIBLE)
     if not found:
         return None
     return ", ".join(f"U+{ord(c):04X} {unicodedata.name(c, 'control character')}" for c in found)
@@ -326,6 +325,9 @@ NAME_MAX, PATH_MAX = 255, 4095
 _SYMLINK_LOOP = "Symlink loop from "  # pathlib's RuntimeError for a loop met by Path.resolve (Python 3.11, 3.12)
 
 
+_LOOP = "a loop of symbolic links (a link that leads, through others, back to itself)"
+
+
 def _shortened(path: str, limit: int = 100) -> str:
     return path if len(path) <= limit else f"{path[:60]}...{path[-30:]}"
 
@@ -350,9 +352,6 @@ def unusable_path(exc: BaseException) -> str | None:
         return (f"{_shortened(name)}: file name too long ({len(os.fsencode(name))} bytes with a name of {longest}; "
                 f"at most {NAME_MAX} bytes a name, {PATH_MAX} in all)")
     return None
-
-
-_LOOP = "a loop of symbolic links (a link that leads, through others, back to itself)"
 
 
 def not_a_regular_file(path: Path, kind: str, *, a_kind: str, folder: str, device: str = "") -> str:

@@ -420,10 +420,8 @@ def _resolve_path(text: Any, base: Path, file: str, component: str) -> Path:
     try:
         return (p if p.is_absolute() else (base / p)).resolve()
     except (OSError, RuntimeError) as exc:  # a name too long, a loop of symbolic links
-        line = unusable_path(exc)
-        if line is None:
-            raise
-        raise ScenarioError(line, file=file, component=component, variable="fmu") from exc
+        _refuse_unusable(exc, None, file, component)
+        raise
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:
@@ -975,18 +973,24 @@ def _absolute_fmus(data: dict, base: Path) -> dict:
     return data
 
 
+def _refuse_unusable(exc: OSError | RuntimeError, where: str | None, file: str, component: str | None) -> None:
+    """Raise the :class:`ScenarioError` for a path that cannot be looked up (a name too long, a loop of symbolic
+    links: :func:`~orchestration.errors.unusable_path`), naming ``where`` it was given; return for any other."""
+    line = unusable_path(exc)
+    if line is not None:
+        raise ScenarioError(f"{where}: {line}" if where else line, file=file, component=component,
+                            variable="fmu" if component else where) from exc
+
+
 def _looked_up(path: Path, where: str, file: str, component: str | None = None) -> tuple[Path, bool]:
-    """``path`` resolved, and whether it is a regular file; a path that cannot be looked up (a name too long, a
-    loop of symbolic links) a :class:`ScenarioError` naming ``where`` in ``file``."""
+    """``path`` resolved, and whether it is a regular file; a path that cannot be looked up a
+    :class:`ScenarioError` naming ``where`` in ``file`` (:func:`_refuse_unusable`)."""
     try:
         resolved = path.resolve()
         return resolved, resolved.is_file()
     except (OSError, RuntimeError) as exc:
-        line = unusable_path(exc)
-        if line is None:
-            raise
-        raise ScenarioError(f"{where}: {line}", file=file, component=component,
-                            variable="fmu" if component else where) from exc
+        _refuse_unusable(exc, where, file, component)
+        raise
 
 
 def _not_a_file(p: Path) -> str:

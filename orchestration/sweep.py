@@ -115,15 +115,11 @@ _EXPECTED = {"real": "a finite number (an integer or a float, not true or false)
 
 
 def _fits(kind: str, value: Any) -> bool:
-    """Whether ``value`` is a start value of a variable of this kind (``real``, ``integer``, ``boolean``, ``string``):
-    the rule of the scenario's start values (a bool is no number, a float no integer)."""
-    if kind == "real":
-        return _is_number(value)
-    if kind == "integer":
-        return isinstance(value, int) and not isinstance(value, bool)
-    if kind == "boolean":
-        return isinstance(value, bool)
-    return kind == "string" and isinstance(value, str)
+    """Whether ``value`` may be swept into a variable of this kind: the rule of the scenario's start values
+    (:func:`orchestration.system.value_fits`), a Real's finite."""
+    from .system import value_fits
+
+    return value_fits(kind, value) and (kind != "real" or math.isfinite(value))
 
 
 def _toml_text(value: Any) -> str:

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -55,6 +55,7 @@ __all__ = [
     "check_binaries",
     "compress_names",
     "resolve_names",
+    "value_fits",
 ]
 
 
@@ -219,16 +220,29 @@ class System:
 
 # --------------------------------------------------------------------------- start values
 
+_VALUE_FITS: dict[str, Callable[[Any], bool]] = {
+    "real": lambda x: not isinstance(x, bool) and isinstance(x, int | float),
+    "integer": lambda x: not isinstance(x, bool) and isinstance(x, int),
+    "boolean": lambda x: isinstance(x, bool),
+    "string": lambda x: isinstance(x, str),
+}
+"""Variable kind -> whether a scenario value is of it (a bool is no number, a float no integer)."""
+
+
+def value_fits(kind: str, value: Any) -> bool:
+    """Whether ``value`` (from a scenario, a sweep, an event) may be given to a variable of ``kind`` (``real``,
+    ``integer``, ``boolean``, ``string``; any other kind takes no value): the rule of :func:`build_system`."""
+    fits = _VALUE_FITS.get(kind)
+    return fits is not None and fits(value)
+
+
 def _convert_value(v: Variable, value: Any, file: str, comp: str, what: str = "start value") -> Any:
     """``value`` as the kind of ``v`` (a float for a Real, ...), or ScenarioError; ``what`` the value is, for the
     message (an event's value was called a start value)."""
-    checks = {"real": lambda x: not isinstance(x, bool) and isinstance(x, int | float),
-              "integer": lambda x: not isinstance(x, bool) and isinstance(x, int),
-              "boolean": lambda x: isinstance(x, bool), "string": lambda x: isinstance(x, str)}
-    if v.kind not in checks:
+    if v.kind not in _VALUE_FITS:
         raise ScenarioError(f"variables of type {v.type} cannot be given start values", file=file,
                             component=comp, variable=v.name)
-    if not checks[v.kind](value):
+    if not value_fits(v.kind, value):
         raise ScenarioError(f"{what} {value!r} does not fit the {v.type} variable", file=file, component=comp,
                             variable=v.name)
     if v.kind == "string" and "\x00" in value:  # FMI's strings end at their first NUL: the rest was lost silently
