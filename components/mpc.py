@@ -67,7 +67,6 @@ from .errors import InputError, ParameterError
 from .linearization import discretize, hover_linearization, operating_point
 from .lti_design import dare
 from .params import VehicleParams
-from .plant import omega_from_nu
 
 if TYPE_CHECKING:  # annotations only: the MPC evaluates whatever reference it is given
     import scipy.sparse as sp
@@ -485,10 +484,10 @@ class _Triplets:
         k = np.flatnonzero(values)
         self.add(row0 + k, (row0 if col is None else col) + k, values[k])
 
-    def block(self, row0: int, col0: int, block: Vec, dense: bool = False) -> None:
-        """The non-zeros of the dense ``block`` placed at (row0, col0) (``dense``: every entry, zeros as +0)."""
-        r, c = np.nonzero(np.ones_like(block) if dense else block)
-        self.add(row0 + r, col0 + c, np.where(block[r, c] != 0.0, block[r, c], 0.0))
+    def block(self, row0: int, col0: int, block: Vec) -> None:
+        """The non-zeros of the dense ``block`` placed at (row0, col0)."""
+        r, c = np.nonzero(block)
+        self.add(row0 + r, col0 + c, block[r, c])
 
     def csc(self, shape: tuple[int, int]) -> _Csc:
         """The CSC matrix of the triplets (no position twice), indices sorted."""
@@ -608,15 +607,14 @@ class _Structure:
         # dynamics: -x_0 = -xhat;  Ad x_k + (Bu S) w_k - x_{k+1} = -c
         A = _Triplets()
         BuS = self.Bu * self.S
-        # the input blocks as scipy's kron made them: a block at least half full kept whole (explicit zeros: the
-        # same sparsity, hence the same OSQP factorisation and templates as before)
-        dense_bu = bool(2 * np.count_nonzero(BuS) >= BuS.size)
+        # only the non-zeros of Bu S: scipy's kron kept a block at least half full whole, and S1's 16 zeros per
+        # stage (480 at N = 30, 16 % of A) cost OSQP's factorisation and every iteration ~6 % of its time
         for k in range(N + 1):
             if k:
                 A.block(nx * k, nx * (k - 1), self.Ad)
             A.diagonal(nx * k, np.full(nx, -1.0))
             if k:
-                A.block(nx * k, nxv + 4 * (k - 1), BuS, dense=dense_bu)
+                A.block(nx * k, nxv + 4 * (k - 1), BuS)
         # input boxes
         i0 = self.n_eq
         A.diagonal(i0, np.ones(nuv), col=nxv)
@@ -1001,10 +999,14 @@ class Mpc:
     def _command(self, dnu: Vec, plan: Vec, status: MpcStatus, iters: int, run_time: float, fallback: bool,
                  t_start: float) -> MpcResult:
         nu_max = self.params.omega_max**2
-        # nu = nu0 + dnu, clipped to the rotor box
-        nu = np.clip(self.params.hover_nu + dnu, -nu_max, nu_max)
+        # nu = nu0 + dnu, clipped to the rotor box; Ω = sign(nu) sqrt(|nu|) (plant.omega_from_nu's values, without
+        # np.clip's and np.sign's per-call overhead: ~4 µs of a solve)
+        nu = self.params.hover_nu + dnu
+        np.minimum(np.maximum(nu, -nu_max, out=nu), nu_max, out=nu)
+        omega = np.abs(nu)
+        np.copysign(np.sqrt(omega, out=omega), nu, out=omega)
         result = MpcResult(
-            omega=omega_from_nu(nu), nu=nu, status=status, iterations=iters, solve_time=run_time,
+            omega=omega, nu=nu, status=status, iterations=iters, solve_time=run_time,
             wall_time=time.perf_counter() - t_start, fallback=fallback, plan=plan,
         )
         self.last_result = result

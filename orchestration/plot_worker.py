@@ -127,7 +127,8 @@ def contended(wall: float, cpu: float) -> bool:
 
 
 def _prepare(jobs: Sequence[Any]) -> dict[str, tuple[Any, Any]]:
-    """The announced panel figures, built (axes, titles, legends, empty lines): path -> (units, PanelsFigure).
+    """The announced panel figures, built (axes, titles, legends, empty lines, major ticks): path -> (units,
+    PanelsFigure).
 
     A figure that cannot be built is left out (drawn from scratch when its data arrive)."""
     from .plots import PanelsFigure
@@ -137,7 +138,9 @@ def _prepare(jobs: Sequence[Any]) -> dict[str, tuple[Any, Any]]:
         if job.kind != "panels":
             continue
         with contextlib.suppress(Exception):  # drawn from scratch later, its error reported then
-            prepared[str(job.path)] = (job.options.get("units"), PanelsFigure(**job.options))
+            figure = PanelsFigure(**job.options)
+            figure.make_ticks()
+            prepared[str(job.path)] = (job.options.get("units"), figure)
     return prepared
 
 

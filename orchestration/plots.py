@@ -27,6 +27,9 @@ __all__ = ["FigureJob", "PanelsFigure", "figure_jobs", "overlay_metric_figures",
 # for a file about 1.3x larger (issue 13)
 _PNG = {"compress_level": 1}
 _AXIS_PX = 700  # pixels of an 8 in axis at 100 dpi, rounded up
+PREPARED_TICKS = 12
+"""Major ticks made per axis of a figure prepared ahead of its data (:meth:`PanelsFigure.make_ticks`): more than
+the default locator gives these axes (at most 9 bins); an axis that needs more gets the rest when it is drawn."""
 
 
 def _figure(width: float, height: float, dpi: float = 100) -> Any:
@@ -172,6 +175,15 @@ class PanelsFigure:
         if title:
             fig.suptitle(title)
         _fixed_layout(fig, len(panels), title=bool(title))
+
+    def make_ticks(self, count: int = PREPARED_TICKS) -> None:
+        """Create ``count`` major ticks on each axis now: matplotlib creates them at the first drawing (~1 ms
+        each: ~40 ms of figure3's 0.2 s), and only places them at the later ones. A figure built before the
+        data arrive (:mod:`orchestration.plot_worker`) is then drawn sooner after the run; its pixels are the
+        same (a tick beyond those the locator asks for is never drawn)."""
+        for ax in self.axes:
+            ax.xaxis.get_major_ticks(count)
+            ax.yaxis.get_major_ticks(count)
 
     def fill(self, time: np.ndarray, signals: Mapping[str, np.ndarray]) -> None:
         """Give every line its samples (``time``, s; expressions evaluated on ``signals``), limits to the data."""

@@ -25,7 +25,7 @@ from helpers import error_lines, processes_with, run_cli, start_cli
 
 from orchestration import load_scenario, plot_worker
 from orchestration.execution import Execution
-from orchestration.plots import figure_jobs, render
+from orchestration.plots import PREPARED_TICKS, figure_jobs, render
 from orchestration.report import load_run
 from orchestration.system import build_system
 
@@ -151,8 +151,13 @@ def test_a_prepared_figure_is_the_figure_drawn_afresh_and_other_units_are_drawn_
     assert list(prepared) == [str(job.path)]
     _stand_in(prepared)
     assert drawn(prepared) == reference
-    # built, no stand-in drawing (a busy machine, or no time left): the same figure
-    assert drawn(_prepare([announced])) == reference
+    # built, no stand-in drawing (a busy machine, or no time left): the same figure, though made with the most
+    # ticks any axis can need, more than the drawing uses
+    prepared = _prepare([announced])
+    ((_, figure),) = prepared.values()
+    assert all(len(a.majorTicks) >= PREPARED_TICKS for ax in figure.axes for a in (ax.xaxis, ax.yaxis))
+    assert drawn(prepared) == reference
+    assert any(len(a.get_majorticklocs()) < PREPARED_TICKS for ax in figure.axes for a in (ax.xaxis, ax.yaxis))
     # the run's figures already waiting: the stand-in drawing is skipped
     prepared = _prepare([announced])
     r, w = os.pipe()

@@ -1,6 +1,7 @@
 """The MPC's QP matrices built from triplets (components.mpc._Structure._matrices) against their composition
-with scipy.sparse's kron, block_diag and stacks (the construction they replace, kept here as the oracle):
-the same CSC arrays, bit for bit, so that OSQP's set-up and every solve are unchanged."""
+with scipy.sparse's kron, block_diag and stacks (the construction they replace, kept here as the oracle), less
+the explicit zeros kron keeps in a block at least half full (``eliminate_zeros``): the same CSC arrays, bit for
+bit, so that OSQP is set up on the non-zeros of the QP and nothing else."""
 
 from __future__ import annotations
 
@@ -31,7 +32,10 @@ def _composed(st, s) -> tuple[sp.csc_matrix, sp.csc_matrix]:
         zeros_u, eye_s = sp.csc_matrix((st.ns, st.nuv)), sp.eye(st.ns)
         rows += [sp.hstack([sel, zeros_u, -eye_s]), sp.hstack([sel, zeros_u, eye_s]),
                  sp.hstack([sp.csc_matrix((st.ns, st.nxv)), zeros_u, eye_s])]
-    return P, sp.vstack(rows, format="csc")
+    A = sp.vstack(rows, format="csc")
+    P.eliminate_zeros()
+    A.eliminate_zeros()
+    return P, A
 
 
 def _same(a: sp.csc_matrix, b: sp.csc_matrix) -> None:
