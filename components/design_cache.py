@@ -14,9 +14,12 @@ every input's dtype, shape, memory layout and bytes. Any change of these is anot
 
 Entries are written to a temporary file in the cache folder and renamed into place, so concurrent runs
 never read half an entry (two writers of one key write the same bytes; the last rename wins); an entry
-that cannot be read (truncated by a full disk, foreign) is recomputed and rewritten. Entries unused for
-:data:`MAX_AGE_DAYS` are removed when a process writes its first new one. A folder that cannot be written turns the
-cache into a plain computation.
+that cannot be read (truncated by a full disk, foreign) is recomputed and rewritten. Reading an entry sets its
+modification time (its last use). When a process writes its first new entry, and no process has done so in the
+last :data:`PRUNE_INTERVAL_S` (a stamp file, ``.pruned``), entries unused for :data:`MAX_AGE_DAYS` are removed, and
+so are the least recently used beyond :data:`MAX_ENTRIES`: without that bound, runs with random physical parameters
+(a sweep, the tests) had left 183761 entries (736 MB) here, listed in full by every new process's first write.
+A folder that cannot be written turns the cache into a plain computation.
 
 The folder is ``$UUV_COSIM_DESIGN_CACHE``, else ``$XDG_CACHE_HOME/uuv-cosim/design``, else
 ``~/.cache/uuv-cosim/design`` (none when the home folder does not exist); ``UUV_COSIM_DESIGN_CACHE=off`` (or
@@ -39,10 +42,18 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["CACHE_ENV", "MAX_AGE_DAYS", "cache_root", "memoised"]
+__all__ = ["CACHE_ENV", "MAX_AGE_DAYS", "MAX_ENTRIES", "PRUNE_INTERVAL_S", "cache_root", "memoised"]
 
 CACHE_ENV = "UUV_COSIM_DESIGN_CACHE"
 MAX_AGE_DAYS = 30
+MAX_ENTRIES = 4096
+"""Entries kept, the most recently used (an entry takes one 4 KiB block: 16 MB; listing them costs a pruning
+~30 ms)."""
+PRUNE_INTERVAL_S = 600.0
+"""s between two prunings of one folder (by any process)."""
+_STAMP = ".pruned"
+_REMOVALS = 1000  # files removed by one pruning at most (~0.2 ms each): a folder far over its bound shrinks over
+                  # several prunings, never stalling one run for long
 _FORMAT = b"uuv-cosim design cache 1\n"
 _SUFFIX = ".npy"
 _TMP_MAX_AGE_S = 3600.0
@@ -144,21 +155,51 @@ def _write(root: Path, path: Path, key: str, arrays: Arrays) -> None:
     _prune(root, keep=path)
 
 
-def _prune(root: Path, keep: Path) -> None:
-    """Remove entries unused for MAX_AGE_DAYS and temporary files of killed writers (best effort; once per
-    process and folder: a sweep that designs at every run does not list the folder at every entry)."""
+def _due(root: Path) -> bool:
+    """True (and the stamp renewed) once per process and folder, when no process pruned ``root`` in the last
+    :data:`PRUNE_INTERVAL_S`: the workers of a sweep that designs at every run do not each list the folder."""
     if root in _PRUNED:
-        return
+        return False
     _PRUNED.add(root)
+    stamp = root / _STAMP
+    try:
+        if time.time() - stamp.stat().st_mtime < PRUNE_INTERVAL_S:
+            return False
+    except FileNotFoundError:
+        pass
+    except OSError:
+        return False
+    try:
+        stamp.touch()
+    except OSError:
+        return False
+    return True
+
+
+def _prune(root: Path, keep: Path) -> None:
+    """When due (:func:`_due`): remove entries unused for MAX_AGE_DAYS, the least recently used beyond MAX_ENTRIES
+    (``keep``, the one just written, counted first) and temporary files of killed writers (best effort; at most
+    ``_REMOVALS`` files)."""
+    if not _due(root):
+        return
     now = time.time()
+    entries, doomed = [], []
     with contextlib.suppress(OSError), os.scandir(root) as it:
         for e in it:
             if e.path == str(keep) or not e.name.endswith(_SUFFIX):
                 continue
             with contextlib.suppress(OSError):
-                age = now - e.stat().st_mtime
-                if age > (_TMP_MAX_AGE_S if e.name.startswith(".tmp-") else MAX_AGE_DAYS * 86400):
-                    os.unlink(e.path)
+                used = e.stat().st_mtime
+                tmp = e.name.startswith(".tmp-")
+                if now - used > (_TMP_MAX_AGE_S if tmp else MAX_AGE_DAYS * 86400):
+                    doomed.append(e.path)
+                elif not tmp:
+                    entries.append((used, e.path))
+    entries.sort(reverse=True)
+    doomed += [path for _, path in entries[MAX_ENTRIES - 1 :]]
+    for path in doomed[:_REMOVALS]:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
 
 
 def memoised(operation: str, source: str, inputs: Sequence[NDArray[np.float64] | float],

@@ -13,8 +13,12 @@ own (0, 1, ...), so that each loads its own copy of the shared library, as with 
 folders; processes share a slot (the files are only read). An entry is written under a temporary
 name and renamed into place, complete with a marker file, so a concurrent or killed run never
 sees half an FMU; a folder without the marker is never used (the FMU is then extracted to a
-temporary folder as before). Entries unused for :data:`MAX_AGE_DAYS` are removed when a new one
-is written.
+temporary folder as before). Every use of an entry sets its folder's modification time; when a new entry is
+written, at most every :data:`PRUNE_INTERVAL_S` per cache (a stamp file, ``.pruned``, shared by processes), entries
+unused for :data:`MAX_AGE_DAYS` are removed, and so are the least recently used beyond :data:`MAX_ENTRIES` that
+no process has used for an hour. The cache stays bounded (an extracted FMU of the project takes about 1.5 MB):
+without the bound, two weeks of test runs had left 5426 entries (2.1 GB) here, and scanning them took 1.8 s
+of the first run after each change of an FMU.
 
 Only FMUs whose ``generationTool`` starts with ``PythonFMU`` are cached: they read their
 resources and never write them. Any other FMU (a C FMU may keep state in its folder, and costs
@@ -55,7 +59,15 @@ __all__ = ["CACHE_ENV", "MARKER", "MAX_AGE_DAYS", "cache_root", "code_key", "ext
 CACHE_ENV = "UUV_COSIM_FMU_CACHE"
 MARKER = ".uuv-cosim-extracted"
 MAX_AGE_DAYS = 14
+MAX_ENTRIES = 256
+"""Entries kept beyond those used in the last hour (an FMU file's extraction or the descriptions read from it)."""
+PRUNE_INTERVAL_S = 600.0
+"""s between two prunings of one cache (by any process)."""
 _TMP_MAX_AGE_S = 3600.0
+_IN_USE_S = 3600.0  # an entry used this recently may be loading in another process: never removed for the count
+_REMOVALS = 64      # entries removed by one pruning at most (~3 ms each): a cache far over its bound shrinks
+                    # over several prunings, never stalling one command for long
+_STAMP = ".pruned"
 
 _lock = threading.Lock()
 _in_use: dict[str, set[int]] = {}     # entry folder -> slots held by this process
@@ -77,24 +89,71 @@ def cache_root() -> Path | None:
     return home / ".cache" / "uuv-cosim" / "fmus"
 
 
-def _prune(root: Path, keep: Path) -> None:
-    """Remove entries unused for MAX_AGE_DAYS and temporary folders of killed writers (best effort)."""
-    now = time.time()
-    with contextlib.suppress(OSError):
-        for entry in root.iterdir():
-            if entry == keep or not entry.is_dir():
-                continue
-            markers = list(entry.glob(f"*/{MARKER}"))
-            newest = max((m.stat().st_mtime for m in markers), default=entry.stat().st_mtime)
-            if now - newest > MAX_AGE_DAYS * 86400:
-                shutil.rmtree(entry, ignore_errors=True)
-        for entry in root.glob("*/.tmp-*"):
+def _due(root: Path) -> bool:
+    """True (and the stamp renewed) when no process pruned ``root`` in the last :data:`PRUNE_INTERVAL_S`."""
+    stamp = root / _STAMP
+    try:
+        if time.time() - stamp.stat().st_mtime < PRUNE_INTERVAL_S:
+            return False
+    except FileNotFoundError:
+        pass
+    except OSError:
+        return False
+    try:
+        stamp.touch()
+    except OSError:
+        return False
+    return True
+
+
+def _entries(root: Path) -> list[tuple[float, str]]:
+    """(last use, folder) of every entry of ``root``, the most recently used first."""
+    found = []
+    with contextlib.suppress(OSError), os.scandir(root) as it:
+        for e in it:
             with contextlib.suppress(OSError):
-                if now - entry.stat().st_mtime > _TMP_MAX_AGE_S:
-                    if entry.is_dir():
-                        shutil.rmtree(entry, ignore_errors=True)
+                if not e.name.startswith(".") and e.is_dir(follow_symlinks=False):
+                    found.append((e.stat(follow_symlinks=False).st_mtime, e.path))
+    return sorted(found, reverse=True)
+
+
+def _prune(root: Path, keep: Path) -> None:
+    """When due (:func:`_due`): remove the entries unused for MAX_AGE_DAYS, the least recently used beyond
+    MAX_ENTRIES (``keep``, the one just written, counted first) unused for an hour, and the temporary folders and
+    files of killed writers (best effort)."""
+    if not _due(root):
+        return
+    now = time.time()
+    others = [(used, path) for used, path in _entries(root) if path != str(keep)]
+    removals = _REMOVALS
+    for rank, (used, path) in enumerate(others, start=2):
+        idle = now - used
+        if removals and (idle > MAX_AGE_DAYS * 86400 or (rank > MAX_ENTRIES and idle > _IN_USE_S)):
+            shutil.rmtree(path, ignore_errors=True)
+            removals -= 1
+        else:
+            _remove_abandoned(Path(path), now)
+    _remove_abandoned(keep, now)
+
+
+def _remove_abandoned(entry: Path, now: float) -> None:
+    """The temporary folders and files (``.tmp-*``) in ``entry`` older than an hour: left by killed writers."""
+    with contextlib.suppress(OSError), os.scandir(entry) as it:
+        for e in it:
+            if not e.name.startswith(".tmp-"):
+                continue
+            with contextlib.suppress(OSError):
+                if now - e.stat(follow_symlinks=False).st_mtime > _TMP_MAX_AGE_S:
+                    if e.is_dir(follow_symlinks=False):
+                        shutil.rmtree(e.path, ignore_errors=True)
                     else:   # a model description's
-                        entry.unlink()
+                        os.unlink(e.path)
+
+
+def _used(entry: Path) -> None:
+    """Mark ``entry`` as used now (its folder's modification time: the pruning's last use)."""
+    with contextlib.suppress(OSError):
+        os.utime(entry)
 
 
 def _populate(fmu: Path, entry: Path, slot_dir: Path) -> None:
@@ -144,8 +203,7 @@ def extract(fmu: str | Path, generation_tool: str = "") -> str:
                 _populate(fmu, entry, slot_dir)
             if not (slot_dir / MARKER).is_file():
                 raise OSError(f"{slot_dir} has no marker")
-            with contextlib.suppress(OSError):
-                os.utime(slot_dir / MARKER)   # last use, for the pruning of old entries
+            _used(entry)
         except BaseException:
             with _lock:
                 used.discard(slot)
@@ -215,10 +273,12 @@ def kept(fmu: str | Path, name: str, compute: Callable[[], Any], accept: Callabl
             with open(path, "rb") as f:
                 copy = pickle.load(f)
             if accept(copy):
+                _used(path.parent)
                 return copy
     value = compute()
-    if path is not None:
+    if path is not None and root is not None:
         _store(path, value)
+        _prune(root, keep=path.parent)
     return value
 
 

@@ -21,6 +21,7 @@ process never imports an FMU's entry module from the build staging directory.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
@@ -30,6 +31,12 @@ import pytest
 from helpers import write_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# The suite's FMU and design caches (orchestration.fmu_cache, components.design_cache) are its own, kept between
+# sessions beside its FMU build, never the user's ~/.cache: its thousands of test FMUs and random designs would
+# otherwise fill the user's caches and push their entries out. Set before any test, so every command inherits them.
+for _var, _folder in (("UUV_COSIM_FMU_CACHE", "fmu-cache"), ("UUV_COSIM_DESIGN_CACHE", "design-cache")):
+    os.environ.setdefault(_var, str(ROOT / ".pytest_cache" / "d" / _folder))
 
 
 class FmuInstance:

@@ -175,9 +175,11 @@ def test_output_folders_that_cannot_be_are_refused_in_one_line(tmp_path, fmus, o
     assert said in line, line
 
 
-def test_a_home_that_does_not_exist_is_never_created_and_matplotlib_stays_quiet(tmp_path, s1_file):
+def test_a_home_that_does_not_exist_is_never_created_and_matplotlib_stays_quiet(tmp_path, s1_file, monkeypatch):
     """HOME missing (a container, a CI job): the design and FMU caches created it, matplotlib printed two lines
     without ``warning:`` and rebuilt its font cache on every run (+0.9 s)."""
+    for var in ("UUV_COSIM_FMU_CACHE", "UUV_COSIM_DESIGN_CACHE"):   # the suite's own (conftest): the user's default
+        monkeypatch.delenv(var, raising=False)
     home, tmp = tmp_path / "no-home", tmp_path / "tmp"
     tmp.mkdir()
     env = {"HOME": str(home), "XDG_CACHE_HOME": "", "XDG_CONFIG_HOME": "", "MPLCONFIGDIR": ""}

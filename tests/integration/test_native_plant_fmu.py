@@ -358,7 +358,7 @@ def test_the_python_plant_fmu_runs_its_bundled_kernel(runner) -> None:
     prefix = next(line.split('"')[1] for line in entry.splitlines() if line.startswith("_PREFIX = "))
     native = sys.modules[prefix + "_components.native"]
     module, library = Path(native.__file__).resolve(), Path(native.LIBRARY)
-    assert not module.is_relative_to(ROOT) and "uuvcosim-bundle" in module.parts, module
+    assert not module.is_relative_to(ROOT / "components") and "uuvcosim-bundle" in module.parts, module
     extraction = Path(*module.parts[:module.parts.index("resources")])
     assert (unzip / module.relative_to(extraction)).is_file()
     assert (unzip / library.relative_to(extraction)).is_file() and native.kernel() is not None

@@ -3,6 +3,8 @@ other FMUs and a disabled cache in temporary folders removed on release."""
 
 from __future__ import annotations
 
+import os
+import time
 import zipfile
 from pathlib import Path
 
@@ -97,3 +99,60 @@ def test_unwritable_cache_falls_back_to_a_temporary_folder(tmp_path, monkeypatch
     assert (d / "resources" / "model.py").is_file()
     fmu_cache.release(d)
     assert not d.exists()
+
+
+def _aged(path: Path, seconds: float) -> None:
+    then = time.time() - seconds
+    os.utime(path, (then, then))
+
+
+def test_a_use_marks_the_entry_and_the_least_recently_used_beyond_max_entries_are_removed(cache, tmp_path,
+                                                                                         monkeypatch):
+    """Every extraction or kept copy read marks its entry used; a new entry prunes (when due) to MAX_ENTRIES, keeping
+    the most recently used and every entry used within the hour (it may be loading elsewhere), and entries unused
+    for MAX_AGE_DAYS whatever the count."""
+    monkeypatch.setattr(fmu_cache, "MAX_ENTRIES", 4)
+    fmus = [_fake_fmu(tmp_path / f"m{k}.fmu", f"X = {k}\n") for k in range(7)]
+    entries = []
+    for fmu in fmus[:6]:
+        d = Path(fmu_cache.extract(fmu, PYTHONFMU))
+        fmu_cache.release(d)
+        entries.append(d.parent)
+    assert all(e.is_dir() for e in entries)            # all used within the hour: none removed for the count
+    for k, e in enumerate(entries):                    # used 6, 5, .., 1 hours ago
+        _aged(e, 3600 * (6 - k) + 60)
+    d = Path(fmu_cache.extract(fmus[0], PYTHONFMU))     # a use marks it: now the most recently used
+    fmu_cache.release(d)
+    assert time.time() - entries[0].stat().st_mtime < 60
+    _aged(entries[5], fmu_cache.MAX_AGE_DAYS * 86400 + 60)
+    _aged(cache / ".pruned", fmu_cache.PRUNE_INTERVAL_S + 1)
+    new = Path(fmu_cache.extract(fmus[6], PYTHONFMU))   # a new entry: pruned to the new one and the 3 most recent
+    fmu_cache.release(new)
+    assert sorted(p.name for p in cache.iterdir() if p.is_dir()) == sorted(
+        e.name for e in (new.parent, entries[0], entries[4], entries[3]))
+    other = _fake_fmu(tmp_path / "m7.fmu", "X = 7\n")   # pruned minutes ago: a further entry prunes nothing
+    fmu_cache.release(Path(fmu_cache.extract(other, PYTHONFMU)))
+    assert len([p for p in cache.iterdir() if p.is_dir()]) == 5
+
+
+def test_a_kept_copy_read_marks_its_entry(cache, tmp_path):
+    fmu = _fake_fmu(tmp_path / "a.fmu")
+    assert fmu_cache.kept(fmu, "probe", lambda: {"n": 1}, lambda c: isinstance(c, dict)) == {"n": 1}
+    (entry,) = [p for p in cache.iterdir() if p.is_dir()]
+    _aged(entry, 7200)
+    assert fmu_cache.kept(fmu, "probe", lambda: {"n": 2}, lambda c: isinstance(c, dict)) == {"n": 1}  # the copy
+    assert time.time() - entry.stat().st_mtime < 60
+
+
+def test_one_pruning_removes_a_bounded_number_of_entries(cache, tmp_path, monkeypatch):
+    """A cache far over its bound (an old one, before the bound) shrinks by _REMOVALS entries per pruning."""
+    monkeypatch.setattr(fmu_cache, "_REMOVALS", 2)
+    cache.mkdir()
+    for k in range(5):
+        (cache / f"{k:032x}").mkdir()
+        _aged(cache / f"{k:032x}", fmu_cache.MAX_AGE_DAYS * 86400 + 60)
+    fmu_cache._prune(cache, keep=cache / "none")
+    assert len(list(cache.iterdir())) == 3 + 1          # 3 entries left, and the stamp
+    _aged(cache / ".pruned", fmu_cache.PRUNE_INTERVAL_S + 1)
+    fmu_cache._prune(cache, keep=cache / "none")
+    assert len(list(cache.iterdir())) == 1 + 1

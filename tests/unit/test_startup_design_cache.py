@@ -182,9 +182,55 @@ def test_old_entries_and_abandoned_temporary_files_are_pruned(cache, monkeypatch
     zoh(Ae, Be, 0.02)                        # this process pruned the folder at its first entry: not again
     assert old.exists() and abandoned.exists()
     monkeypatch.setattr(design_cache, "_PRUNED", set())    # as a new process
-    zoh(Ae, Be, 0.03)                        # its first new entry: the folder is pruned
+    zoh(Ae, Be, 0.03)                        # its first new entry, but the folder was pruned minutes ago: not again
+    assert old.exists() and abandoned.exists()
+    _age_stamp(cache)
+    monkeypatch.setattr(design_cache, "_PRUNED", set())    # a new process, after PRUNE_INTERVAL_S
+    zoh(Ae, Be, 0.04)                        # its first new entry: the folder is pruned
     assert not old.exists() and not abandoned.exists() and fresh_tmp.exists()
-    assert len(list(cache.glob("[!.]*.npy"))) == 2
+    assert len(list(cache.glob("[!.]*.npy"))) == 3
+
+
+def _age_stamp(root) -> None:
+    """As if the last pruning of ``root`` was PRUNE_INTERVAL_S + 1 s ago."""
+    then = time.time() - design_cache.PRUNE_INTERVAL_S - 1
+    os.utime(root / ".pruned", (then, then))
+
+
+def test_beyond_max_entries_the_least_recently_used_are_removed(cache, monkeypatch):
+    """A folder over MAX_ENTRIES keeps the most recently used (read or written) ones, the new entry among them."""
+    Ae, Be = _model()
+    zoh(Ae, Be, 0.01)
+    now = time.time()
+    for k in range(8):                       # stand-ins of earlier entries, used k hours ago
+        f = cache / f"{k:040x}.npy"
+        f.write_bytes(b"entry")
+        os.utime(f, (now - 3600 * (k + 1), now - 3600 * (k + 1)))
+    monkeypatch.setattr(design_cache, "MAX_ENTRIES", 5)
+    _age_stamp(cache)
+    monkeypatch.setattr(design_cache, "_PRUNED", set())
+    zoh(Ae, Be, 0.02)                        # a new entry: the folder is pruned to the 5 most recently used
+    left = sorted(p.name for p in cache.glob("[!.]*.npy"))
+    assert len(left) == 5
+    assert {f"{k:040x}.npy" for k in range(3)} < set(left)
+    assert not any((cache / f"{k:040x}.npy").exists() for k in range(3, 8))
+
+
+def test_one_pruning_removes_a_bounded_number_of_files(cache, monkeypatch):
+    """A folder far over its bound (an old one, before the bound) shrinks by _REMOVALS files per pruning."""
+    cache.mkdir()
+    for k in range(6):
+        f = cache / f"{k:040x}.npy"
+        f.write_bytes(b"entry")
+        os.utime(f, (time.time() - 7200, time.time() - 7200))
+    monkeypatch.setattr(design_cache, "MAX_ENTRIES", 2)
+    monkeypatch.setattr(design_cache, "_REMOVALS", 3)
+    design_cache._prune(cache, keep=cache / "none")
+    assert len(list(cache.glob("*.npy"))) == 3
+    _age_stamp(cache)
+    monkeypatch.setattr(design_cache, "_PRUNED", set())
+    design_cache._prune(cache, keep=cache / "none")
+    assert len(list(cache.glob("*.npy"))) == 1   # MAX_ENTRIES counts the new entry ('keep') first
 
 
 def test_a_warm_cache_imports_no_scipy_linalg(cache):
