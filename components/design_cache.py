@@ -176,6 +176,12 @@ def _due(root: Path) -> bool:
     return True
 
 
+def _is_entry_name(name: str) -> bool:
+    """True for an entry's file name: 40 lowercase hex digits of its key, then ``.npy``."""
+    stem = name[: -len(_SUFFIX)]
+    return name.endswith(_SUFFIX) and len(stem) == 40 and all(c in "0123456789abcdef" for c in stem)
+
+
 def _prune(root: Path, keep: Path) -> None:
     """When due (:func:`_due`): remove entries unused for MAX_AGE_DAYS, the least recently used beyond MAX_ENTRIES
     (``keep``, the one just written, counted first) and temporary files of killed writers (best effort; at most
@@ -186,11 +192,11 @@ def _prune(root: Path, keep: Path) -> None:
     entries, doomed = [], []
     with contextlib.suppress(OSError), os.scandir(root) as it:
         for e in it:
-            if e.path == str(keep) or not e.name.endswith(_SUFFIX):
-                continue
+            tmp = e.name.startswith(".tmp-") and e.name.endswith(_SUFFIX)
+            if e.path == str(keep) or not (tmp or _is_entry_name(e.name)):
+                continue   # only the cache's own files are ever removed (a user's, should the folder hold any, not)
             with contextlib.suppress(OSError):
-                used = e.stat().st_mtime
-                tmp = e.name.startswith(".tmp-")
+                used = e.stat(follow_symlinks=False).st_mtime
                 if now - used > (_TMP_MAX_AGE_S if tmp else MAX_AGE_DAYS * 86400):
                     doomed.append(e.path)
                 elif not tmp:

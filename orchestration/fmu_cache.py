@@ -106,13 +106,19 @@ def _due(root: Path) -> bool:
     return True
 
 
+def _is_entry_name(name: str) -> bool:
+    """True for the name of an entry (32 lowercase hex digits of an FMU's SHA-256): nothing else in the folder is
+    ever removed (a user's folder, should ``UUV_COSIM_FMU_CACHE`` name one that holds other things)."""
+    return len(name) == 32 and all(c in "0123456789abcdef" for c in name)
+
+
 def _entries(root: Path) -> list[tuple[float, str]]:
-    """(last use, folder) of every entry of ``root``, the most recently used first."""
+    """(last use, folder) of every entry of ``root``, the most recently used first (a symbolic link is none)."""
     found = []
     with contextlib.suppress(OSError), os.scandir(root) as it:
         for e in it:
             with contextlib.suppress(OSError):
-                if not e.name.startswith(".") and e.is_dir(follow_symlinks=False):
+                if _is_entry_name(e.name) and e.is_dir(follow_symlinks=False):
                     found.append((e.stat(follow_symlinks=False).st_mtime, e.path))
     return sorted(found, reverse=True)
 

@@ -156,3 +156,24 @@ def test_one_pruning_removes_a_bounded_number_of_entries(cache, tmp_path, monkey
     _aged(cache / ".pruned", fmu_cache.PRUNE_INTERVAL_S + 1)
     fmu_cache._prune(cache, keep=cache / "none")
     assert len(list(cache.iterdir())) == 1 + 1
+
+
+def test_only_the_caches_own_entries_are_ever_removed(cache, tmp_path, monkeypatch):
+    """UUV_COSIM_FMU_CACHE naming a folder that holds other things (a user's home, say): old folders and files
+    whose names are not an entry's, and a link to a folder elsewhere, survive every pruning."""
+    monkeypatch.setattr(fmu_cache, "MAX_ENTRIES", 1)
+    cache.mkdir()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "thesis.tex").write_text("keep me")
+    theirs = [cache / "projects", cache / "0123456789abcdef0123456789ABCDEF", cache / ("a" * 31)]
+    for d in theirs:
+        d.mkdir()
+        (d / "notes.txt").write_text("keep me")
+    (cache / ("b" * 32)).symlink_to(elsewhere, target_is_directory=True)
+    (cache / ("c" * 32)).write_text("a file named like an entry")
+    for p in [*theirs, cache / ("c" * 32)]:
+        _aged(p, fmu_cache.MAX_AGE_DAYS * 86400 + 60)
+    fmu_cache._prune(cache, keep=cache / "none")
+    assert all((d / "notes.txt").is_file() for d in theirs)
+    assert (elsewhere / "thesis.tex").is_file() and (cache / ("c" * 32)).is_file()

@@ -260,3 +260,17 @@ def test_a_warm_cache_imports_no_scipy_linalg(cache):
     cold, warm = run(), run()
     assert cold[0] == "True" and warm[0] == "False"
     assert cold[1] == warm[1]
+
+
+def test_only_the_caches_own_files_are_ever_removed(cache, monkeypatch):
+    """UUV_COSIM_DESIGN_CACHE naming a folder that holds other things: old files whose names are not an entry's
+    (another .npy of the user's among them) survive every pruning."""
+    cache.mkdir()
+    theirs = [cache / "weights.npy", cache / ("A" * 40 + ".npy"), cache / ("a" * 39 + ".npy"), cache / "notes.txt"]
+    for f in theirs:
+        f.write_bytes(b"keep me")
+        os.utime(f, (0, 0))
+    monkeypatch.setattr(design_cache, "MAX_ENTRIES", 1)
+    design_cache._prune(cache, keep=cache / "none")
+    assert all(f.read_bytes() == b"keep me" for f in theirs)
+
