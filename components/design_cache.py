@@ -23,7 +23,8 @@ A folder that cannot be written turns the cache into a plain computation.
 
 The folder is ``$UUV_COSIM_DESIGN_CACHE``, else ``$XDG_CACHE_HOME/uuv-cosim/design``, else
 ``~/.cache/uuv-cosim/design`` (none when the home folder does not exist); ``UUV_COSIM_DESIGN_CACHE=off`` (or
-``0``, ``no``, ``false``, empty) turns it off.
+``0``, ``no``, ``false``, empty) turns it off. A relative folder is one in the working folder (made absolute); a
+relative ``$XDG_CACHE_HOME`` is ignored (the XDG base directory specification calls it invalid).
 """
 
 from __future__ import annotations
@@ -67,8 +68,9 @@ def cache_root() -> Path | None:
     if value is not None and value.strip().lower() in ("", "0", "off", "no", "false"):
         return None
     if value:
-        return Path(value).expanduser()
-    if os.environ.get("XDG_CACHE_HOME"):
+        # absolute: an FMU that changes the working folder keeps it
+        return Path(value).expanduser().absolute()
+    if os.path.isabs(os.environ.get("XDG_CACHE_HOME", "")):   # a relative one is invalid (XDG): ignored
         return Path(os.environ["XDG_CACHE_HOME"]) / "uuv-cosim" / "design"
     home = Path(os.path.expanduser("~"))
     if not home.is_dir():  # HOME unset or missing: no cache (a home that does not exist is never created)

@@ -36,7 +36,9 @@ expects (anything else is computed and written again).
 
 The cache is ``$UUV_COSIM_FMU_CACHE``, else ``$XDG_CACHE_HOME/uuv-cosim/fmus``, else
 ``~/.cache/uuv-cosim/fmus`` (none when the home folder does not exist); ``UUV_COSIM_FMU_CACHE=off`` (or a
-folder that cannot be written) turns it off.
+folder that cannot be written) turns it off. A relative folder is one in the working folder (made absolute:
+fmpy makes a file URI of an FMU's folder); a relative ``$XDG_CACHE_HOME`` is ignored (the XDG base directory
+specification calls it invalid).
 """
 
 from __future__ import annotations
@@ -80,8 +82,9 @@ def cache_root() -> Path | None:
     if value is not None and value.strip().lower() in ("", "0", "off", "no", "false"):
         return None
     if value:
-        return Path(value).expanduser()
-    if os.environ.get("XDG_CACHE_HOME"):
+        # absolute: fmpy makes a file URI of an FMU's folder
+        return Path(value).expanduser().absolute()
+    if os.path.isabs(os.environ.get("XDG_CACHE_HOME", "")):   # a relative one is invalid (XDG): ignored
         return Path(os.environ["XDG_CACHE_HOME"]) / "uuv-cosim" / "fmus"
     home = Path(os.path.expanduser("~"))
     if not home.is_dir():  # HOME unset or missing: no cache (a home that does not exist is never created)

@@ -264,3 +264,15 @@ def test_a_misspelt_start_value_names_where_it_was_given(tmp_path: Path, fmus, a
     line = one_line(["run", str(s), *args, "--out", str(tmp_path / "o")], tmp_path)
     assert f"variable 'Float64_fixed_paramter': {where}: component 'a' (Feedthrough) has no variable" in line, line
     assert "did you mean 'Float64_fixed_parameter'" in line
+
+
+@pytest.mark.parametrize("var", ["UUV_COSIM_FMU_CACHE", "UUV_COSIM_DESIGN_CACHE"])
+def test_a_relative_cache_folder_is_taken_from_the_working_folder(tmp_path, s1_file, var):
+    """``UUV_COSIM_FMU_CACHE=relcache``: every PythonFMU FMU failed at fmi2Instantiate (fmpy: "relative path can't
+    be expressed as a file URI"). Now the folder is the working folder's ``relcache``, and the run is ok."""
+    work = tmp_path / "work"
+    work.mkdir()
+    done = run_cli(["run", str(s1_file), "--stop", "0.5", "--no-plots", "--out", str(tmp_path / "o")],
+                   cwd=work, env={var: "relcache"})
+    assert done.returncode == 0, done.stderr
+    assert any((work / "relcache").iterdir())

@@ -177,3 +177,18 @@ def test_only_the_caches_own_entries_are_ever_removed(cache, tmp_path, monkeypat
     fmu_cache._prune(cache, keep=cache / "none")
     assert all((d / "notes.txt").is_file() for d in theirs)
     assert (elsewhere / "thesis.tex").is_file() and (cache / ("c" * 32)).is_file()
+
+
+def test_a_relative_cache_folder_is_taken_from_the_working_folder_and_a_relative_xdg_ignored(tmp_path, monkeypatch):
+    """UUV_COSIM_FMU_CACHE=relcache failed every PythonFMU FMU (fmpy: "relative path can't be expressed as a file
+    URI"); XDG_CACHE_HOME must be absolute to count (XDG base directories: a relative one is invalid)."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv(fmu_cache.CACHE_ENV, "relcache")
+    assert fmu_cache.cache_root() == tmp_path / "relcache"
+    d = Path(fmu_cache.extract(_fake_fmu(tmp_path / "a.fmu"), PYTHONFMU))
+    assert d.is_absolute() and d.is_relative_to(tmp_path / "relcache")
+    fmu_cache.release(d)
+    monkeypatch.delenv(fmu_cache.CACHE_ENV)
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.setenv("XDG_CACHE_HOME", "rel-xdg")
+    assert fmu_cache.cache_root() == tmp_path / ".cache" / "uuv-cosim" / "fmus"

@@ -274,3 +274,13 @@ def test_only_the_caches_own_files_are_ever_removed(cache, monkeypatch):
     design_cache._prune(cache, keep=cache / "none")
     assert all(f.read_bytes() == b"keep me" for f in theirs)
 
+
+def test_a_relative_folder_is_made_absolute_and_a_relative_xdg_ignored(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv(design_cache.CACHE_ENV, "rel")
+    assert design_cache.cache_root() == tmp_path / "rel"
+    monkeypatch.delenv(design_cache.CACHE_ENV)
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.setenv("XDG_CACHE_HOME", "rel-xdg")
+    assert design_cache.cache_root() == tmp_path / ".cache" / "uuv-cosim" / "design"
+
