@@ -13,12 +13,11 @@ own (0, 1, ...), so that each loads its own copy of the shared library, as with 
 folders; processes share a slot (the files are only read). An entry is written under a temporary
 name and renamed into place, complete with a marker file, so a concurrent or killed run never
 sees half an FMU; a folder without the marker is never used (the FMU is then extracted to a
-temporary folder as before). Every use of an entry sets its folder's modification time; when a new entry is
-written, at most every :data:`PRUNE_INTERVAL_S` per cache (a stamp file, ``.pruned``, shared by processes), entries
-unused for :data:`MAX_AGE_DAYS` are removed, and so are the least recently used beyond :data:`MAX_ENTRIES` that
-no process has used for an hour. The cache stays bounded (an extracted FMU of the project takes about 1.5 MB):
-without the bound, two weeks of test runs had left 5426 entries (2.1 GB) here, and scanning them took 1.8 s
-of the first run after each change of an FMU.
+temporary folder as before). Every use of an entry sets its folder's modification time; when a process writes its
+first new entry, entries unused for :data:`MAX_AGE_DAYS` are removed, and so are the least recently used beyond
+:data:`MAX_ENTRIES` that no process has used for an hour. The cache stays bounded (an extracted FMU of the project
+takes about 1.5 MB): without the bound, two weeks of test runs had left 5426 entries (2.1 GB) here, and scanning
+them took 1.8 s of the first run after each change of an FMU.
 
 Only FMUs whose ``generationTool`` starts with ``PythonFMU`` are cached: they read their
 resources and never write them. Any other FMU (a C FMU may keep state in its folder, and costs
@@ -63,17 +62,15 @@ MARKER = ".uuv-cosim-extracted"
 MAX_AGE_DAYS = 14
 MAX_ENTRIES = 256
 """Entries kept beyond those used in the last hour (an FMU file's extraction or the descriptions read from it)."""
-PRUNE_INTERVAL_S = 600.0
-"""s between two prunings of one cache (by any process)."""
 _TMP_MAX_AGE_S = 3600.0
 _IN_USE_S = 3600.0  # an entry used this recently may be loading in another process: never removed for the count
 _REMOVALS = 64      # entries removed by one pruning at most (~3 ms each): a cache far over its bound shrinks
                     # over several prunings, never stalling one command for long
-_STAMP = ".pruned"
 
 _lock = threading.Lock()
 _in_use: dict[str, set[int]] = {}     # entry folder -> slots held by this process
 _held: dict[str, tuple[str, int]] = {}  # unzip folder handed out -> (entry folder, slot)
+_pruned: set[Path] = set()              # caches this process has pruned
 
 
 def cache_root() -> Path | None:
@@ -90,23 +87,6 @@ def cache_root() -> Path | None:
     if not home.is_dir():  # HOME unset or missing: no cache (a home that does not exist is never created)
         return None
     return home / ".cache" / "uuv-cosim" / "fmus"
-
-
-def _due(root: Path) -> bool:
-    """True (and the stamp renewed) when no process pruned ``root`` in the last :data:`PRUNE_INTERVAL_S`."""
-    stamp = root / _STAMP
-    try:
-        if time.time() - stamp.stat().st_mtime < PRUNE_INTERVAL_S:
-            return False
-    except FileNotFoundError:
-        pass
-    except OSError:
-        return False
-    try:
-        stamp.touch()
-    except OSError:
-        return False
-    return True
 
 
 def _is_entry_name(name: str) -> bool:
@@ -127,11 +107,12 @@ def _entries(root: Path) -> list[tuple[float, str]]:
 
 
 def _prune(root: Path, keep: Path) -> None:
-    """When due (:func:`_due`): remove the entries unused for MAX_AGE_DAYS, the least recently used beyond
+    """Once per process and cache: remove the entries unused for MAX_AGE_DAYS, the least recently used beyond
     MAX_ENTRIES (``keep``, the one just written, counted first) unused for an hour, and the temporary folders and
     files of killed writers (best effort)."""
-    if not _due(root):
+    if root in _pruned:
         return
+    _pruned.add(root)
     now = time.time()
     others = [(used, path) for used, path in _entries(root) if path != str(keep)]
     removals = _REMOVALS

@@ -125,12 +125,12 @@ def test_a_use_marks_the_entry_and_the_least_recently_used_beyond_max_entries_ar
     fmu_cache.release(d)
     assert time.time() - entries[0].stat().st_mtime < 60
     _aged(entries[5], fmu_cache.MAX_AGE_DAYS * 86400 + 60)
-    _aged(cache / ".pruned", fmu_cache.PRUNE_INTERVAL_S + 1)
+    monkeypatch.setattr(fmu_cache, "_pruned", set())     # as a new process
     new = Path(fmu_cache.extract(fmus[6], PYTHONFMU))   # a new entry: pruned to the new one and the 3 most recent
     fmu_cache.release(new)
     assert sorted(p.name for p in cache.iterdir() if p.is_dir()) == sorted(
         e.name for e in (new.parent, entries[0], entries[4], entries[3]))
-    other = _fake_fmu(tmp_path / "m7.fmu", "X = 7\n")   # pruned minutes ago: a further entry prunes nothing
+    other = _fake_fmu(tmp_path / "m7.fmu", "X = 7\n")   # this process pruned the cache: a further entry prunes nothing
     fmu_cache.release(Path(fmu_cache.extract(other, PYTHONFMU)))
     assert len([p for p in cache.iterdir() if p.is_dir()]) == 5
 
@@ -152,10 +152,10 @@ def test_one_pruning_removes_a_bounded_number_of_entries(cache, tmp_path, monkey
         (cache / f"{k:032x}").mkdir()
         _aged(cache / f"{k:032x}", fmu_cache.MAX_AGE_DAYS * 86400 + 60)
     fmu_cache._prune(cache, keep=cache / "none")
-    assert len(list(cache.iterdir())) == 3 + 1          # 3 entries left, and the stamp
-    _aged(cache / ".pruned", fmu_cache.PRUNE_INTERVAL_S + 1)
+    assert len(list(cache.iterdir())) == 3
+    monkeypatch.setattr(fmu_cache, "_pruned", set())     # as a new process
     fmu_cache._prune(cache, keep=cache / "none")
-    assert len(list(cache.iterdir())) == 1 + 1
+    assert len(list(cache.iterdir())) == 1
 
 
 def test_only_the_caches_own_entries_are_ever_removed(cache, tmp_path, monkeypatch):

@@ -127,10 +127,9 @@ def test_abandoned_temporary_copies_are_pruned(cache, tmp_path, monkeypatch):
     abandoned.write_bytes(b"half")
     old = time.time() - 7200
     os.utime(abandoned, (old, old))
-    fmu_cache._prune(cache, keep=cache / "none")   # pruned when the copy was written: not again so soon
+    fmu_cache._prune(cache, keep=cache / "none")   # this process pruned it when the copy was written: not again
     assert abandoned.exists()
-    then = time.time() - fmu_cache.PRUNE_INTERVAL_S - 1
-    os.utime(cache / ".pruned", (then, then))
+    monkeypatch.setattr(fmu_cache, "_pruned", set())   # as a new process
     fmu_cache._prune(cache, keep=cache / "none")
     assert not abandoned.exists()
     assert list(entry.glob("model-description-*.pickle"))
