@@ -608,7 +608,7 @@ class _Structure:
         A = _Triplets()
         BuS = self.Bu * self.S
         # only the non-zeros of Bu S: scipy's kron kept a block at least half full whole, and S1's 16 zeros per
-        # stage (480 at N = 30, 16 % of A) cost OSQP's factorisation and every iteration ~6 % of its time
+        # stage (480 at N = 30, 16 % of A) cost OSQP's factorisation and every iteration 4-6 % of its time
         for k in range(N + 1):
             if k:
                 A.block(nx * k, nx * (k - 1), self.Ad)

@@ -28,8 +28,8 @@ __all__ = ["FigureJob", "PanelsFigure", "figure_jobs", "overlay_metric_figures",
 _PNG = {"compress_level": 1}
 _AXIS_PX = 700  # pixels of an 8 in axis at 100 dpi, rounded up
 PREPARED_TICKS = 12
-"""Major ticks made per axis of a figure prepared ahead of its data (:meth:`PanelsFigure.make_ticks`): more than
-the default locator gives these axes (at most 9 bins); an axis that needs more gets the rest when it is drawn."""
+"""Major ticks made per axis of a figure prepared ahead of its data (:meth:`PanelsFigure.make_ticks`): more than the
+at most 11 that drawing these axes made (30 random data sets); an axis that needs more gets the rest when drawn."""
 
 
 def _figure(width: float, height: float, dpi: float = 100) -> Any:
@@ -177,8 +177,8 @@ class PanelsFigure:
         _fixed_layout(fig, len(panels), title=bool(title))
 
     def make_ticks(self, count: int = PREPARED_TICKS) -> None:
-        """Create ``count`` major ticks on each axis now: matplotlib creates them at the first drawing (~1 ms
-        each: ~40 ms of figure3's 0.2 s), and only places them at the later ones. A figure built before the
+        """Create ``count`` major ticks on each axis now: matplotlib creates them at the first drawing (~40 ms
+        of a 4-panel figure's ~0.2 s, measured), and only places them at the later ones. A figure built before the
         data arrive (:mod:`orchestration.plot_worker`) is then drawn sooner after the run; its pixels are the
         same (a tick beyond those the locator asks for is never drawn)."""
         for ax in self.axes:
